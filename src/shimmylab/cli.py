@@ -1,0 +1,293 @@
+"""The ``shimmylab`` command line.
+
+Every command that reads a gear takes SOURCE (a preset name or a TOML file,
+default ``xiao2025-table1``), ``--set NAME=VALUE`` (repeatable) and ``--tire``.
+Bad input prints one line ``error: ...`` on stderr and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from typing import Annotated, Optional
+
+import numpy as np
+import typer
+from rich import box
+from rich.console import Console
+from rich.table import Table
+
+from .errors import InputError
+from .parameters import DEFAULT_SOURCE, Gear, load_source, preset_names
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="shimmylab: aircraft landing-gear shimmy analysis (SI units).")
+params_app = typer.Typer(no_args_is_help=True, help="Inspect parameter sets.")
+app.add_typer(params_app, name="params")
+
+SourceArg = Annotated[Optional[str], typer.Argument(
+    help=f"Preset name or TOML file (default {DEFAULT_SOURCE}).", show_default=False)]
+SetOpt = Annotated[Optional[list[str]], typer.Option(
+    "--set", help="Override a parameter, NAME=VALUE (SI units); repeatable.")]
+TireOpt = Annotated[Optional[str], typer.Option(
+    "--tire", help="Tire law: point (eq. 6 as printed) or stretched-string (relaxation).")]
+VminOpt = Annotated[float, typer.Option("--vmin", help="Lowest speed [m/s].")]
+VmaxOpt = Annotated[float, typer.Option("--vmax", help="Highest speed [m/s].")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
+
+
+def _console() -> Console:
+    return Console(width=100 if not sys.stdout.isatty() else None, highlight=False, markup=False)
+
+
+def _gear(source: str | None, sets: list[str] | None, tire: str | None) -> Gear:
+    return load_source(source, sets=sets or [], options={"tire": tire} if tire else None)
+
+
+def _fmt(x: float | None, spec: str = ".4f") -> str:
+    return "-" if x is None else format(x, spec)
+
+
+def _crossing_table(result) -> Table:
+    table = Table(box=box.MARKDOWN)
+    for col in ("speed [m/s]", "frequency [Hz]", "direction", "kind", "dRe/dV [1/m]",
+                "unstable after"):
+        table.add_column(col, justify="right" if col != "direction" else "left")
+    for c in result.crossings:
+        table.add_row(f"{c.speed_m_s:.4f}", f"{c.frequency_hz:.4f}", c.direction, c.kind,
+                      f"{c.slope_1_m:.4g}", str(c.unstable_after))
+    return table
+
+
+def _summary(console: Console, gear: Gear, result) -> None:
+    vmin, vmax = result.speed_range_m_s
+    console.print(f"{gear.title or gear.source}  [model {gear.model.name}, "
+                  f"tire {gear.options.get('tire', '-')}]")
+    console.print(f"speed range {vmin:g} to {vmax:g} m/s; stable at vmin: "
+                  f"{'yes' if result.stable_at_vmin else 'no'}")
+    if result.crossings:
+        console.print(_crossing_table(result))
+    else:
+        console.print("no stability-boundary crossing in the range")
+    if result.critical_speed_m_s is not None:
+        console.print(f"critical shimmy speed: {result.critical_speed_m_s:.4f} m/s at "
+                      f"{result.critical_frequency_hz:.4f} Hz")
+    else:
+        console.print("critical shimmy speed: none in the range")
+
+
+@app.command()
+def analyze(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = None,
+            vmin: VminOpt = 0.0, vmax: VmaxOpt = 200.0,
+            plot: Annotated[str, typer.Option(
+                "--plot", help="PNG figure of eigenvalues against speed.")] = "shimmylab-analyze.png",
+            no_plot: Annotated[bool, typer.Option("--no-plot", help="Skip the figure.")] = False,
+            ) -> None:
+    """The main job: critical shimmy speeds and frequencies, with a figure."""
+    from .plots import eigenvalue_speed_figure
+    from .stability import critical_speeds
+
+    gear = _gear(source, set_, tire)
+    if not no_plot and not plot.lower().endswith(".png"):
+        raise InputError(f"--plot {plot}: the figure is a PNG file (use .png)")
+    result = critical_speeds(gear, vmin=vmin, vmax=vmax)
+    console = _console()
+    _summary(console, gear, result)
+    if not no_plot:
+        eigenvalue_speed_figure(gear, result, plot)
+        console.print(f"figure: {plot}")
+
+
+@app.command()
+def critical(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = None,
+             vmin: VminOpt = 0.0, vmax: VmaxOpt = 200.0, json_: JsonOpt = False,
+             method: Annotated[str, typer.Option(
+                 "--method", help="bialternate (default) or hurwitz.")] = "bialternate",
+             ) -> None:
+    """Every stability-boundary crossing in (vmin, vmax], found exactly."""
+    from .stability import critical_speeds
+
+    if method not in ("bialternate", "hurwitz"):
+        raise InputError(f"--method {method}: must be bialternate or hurwitz")
+    gear = _gear(source, set_, tire)
+    result = critical_speeds(gear, vmin=vmin, vmax=vmax, method=method)
+    if json_:
+        print(result.to_json())
+    else:
+        _summary(_console(), gear, result)
+
+
+@app.command()
+def eig(source: SourceArg = None,
+        speed: Annotated[float, typer.Option("--speed", help="Forward speed [m/s].")] = ...,
+        set_: SetOpt = None, tire: TireOpt = None, json_: JsonOpt = False) -> None:
+    """Eigenvalues at one speed, with frequency and damping ratio per mode."""
+    from .stability import eigenvalues
+
+    gear = _gear(source, set_, tire)
+    result = eigenvalues(gear, speed)
+    if json_:
+        print(json.dumps({"model": gear.model.name, "source": gear.source, **result.to_dict()},
+                         indent=2))
+        return
+    console = _console()
+    console.print(f"{gear.title or gear.source} at V = {speed:g} m/s: "
+                  f"{'stable' if result.stable else 'UNSTABLE'}")
+    table = Table(box=box.MARKDOWN)
+    for col in ("mode", "Re [1/s]", "Im [rad/s]", "frequency [Hz]", "damping ratio"):
+        table.add_column(col, justify="right")
+    for i, (ev, f, z) in enumerate(zip(result.eigenvalues, result.frequency_hz,
+                                       result.damping_ratio, strict=True), 1):
+        table.add_row(str(i), f"{ev.real:.6g}", f"{ev.imag:.6g}", f"{f:.4f}", f"{z:.4f}")
+    console.print(table)
+
+
+@params_app.command("show")
+def params_show(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = None,
+                json_: JsonOpt = False) -> None:
+    """Given and derived values with units; assumed values and inconsistencies marked."""
+    gear = _gear(source, set_, tire)
+    model, values = gear.model, gear.values()
+    derived = model.derived(values)
+    checks = model.consistency(values) if hasattr(model, "consistency") else []
+    if json_:
+        print(json.dumps({
+            "model": model.name, "source": gear.source, "options": gear.options,
+            "given": {k: {"value": v, "unit": model.Parameters.unit(k),
+                          "assumed": gear.assumed.get(k), "set": k in gear.overrides}
+                      for k, v in values.items()},
+            "derived": {k: {"value": float(v), "unit": u, "formula": how}
+                        for k, (v, u, how) in derived.items()},
+            "consistency": [{"name": n, "given": float(a), "formula_value": float(b),
+                             "formula": how} for n, a, b, how in checks],
+        }, indent=2))
+        return
+    console = _console()
+    console.print(f"{gear.title or gear.source}  [model {model.name}, "
+                  f"options: {', '.join(f'{k}={v}' for k, v in gear.options.items()) or '-'}]")
+    if gear.reference:
+        console.print(f"reference: {gear.reference}")
+    table = Table(title="given", box=box.MARKDOWN, title_justify="left")
+    for col in ("name", "value", "unit", "meaning", "note"):
+        table.add_column(col, justify="right" if col == "value" else "left")
+    for name, value in values.items():
+        note = ("set on command line" if name in gear.overrides else
+                f"assumed: {gear.assumed[name]}" if name in gear.assumed else "")
+        table.add_row(name, f"{value:.6g}", model.Parameters.unit(name),
+                      model.Parameters.description(name), note)
+    console.print(table)
+    table = Table(title="derived", box=box.MARKDOWN, title_justify="left")
+    for col in ("name", "value", "unit", "from"):
+        table.add_column(col, justify="right" if col == "value" else "left")
+    for name, (value, unit, how) in derived.items():
+        table.add_row(name, f"{float(value):.6g}", unit, how)
+    console.print(table)
+    if "E" in values:
+        replaced = ", ".join(k for k in ("Ks", "Cs", "Ktheta", "Ctheta") if k in derived)
+        console.print(f"E and G are given: {replaced} are computed from eqs. (7)-(10); "
+                      "the given values of these are not used.")
+    if checks:
+        table = Table(title="given values against the paper's own formulas", box=box.MARKDOWN,
+                      title_justify="left")
+        for col in ("name", "given", "formula gives", "ratio", "formula"):
+            table.add_column(col, justify="left" if col in ("name", "formula") else "right")
+        for name, given, calc, how in checks:
+            ratio = given / calc if calc else float("nan")
+            table.add_row(name, f"{given:.4g}", f"{calc:.4g}", f"{ratio:.3g}", how)
+        console.print(table)
+
+
+@app.command()
+def formula(source: SourceArg = None, tire: TireOpt = None, set_: SetOpt = None,
+            latex: Annotated[bool, typer.Option("--latex", help="Print LaTeX.")] = False,
+            vmin: VminOpt = 0.0, vmax: VmaxOpt = 200.0) -> None:
+    """Routh-Hurwitz critical-speed conditions in symbolic form (SymPy)."""
+    from .analytic import exact_crossings, formula_text, hurwitz_speed_polynomial
+    from .stability import check_speed_range
+
+    check_speed_range(vmin, vmax)
+    gear = _gear(source, set_, tire)
+    text = formula_text(gear.model, gear.options, latex=latex)
+    print(text, end="")
+    if latex:
+        return
+    hcoef, acoef = hurwitz_speed_polynomial(gear)
+    n = len(gear.model.state_names)
+    print(f"\nEvaluated for {gear.source} (SI units, V in m/s):")
+    print(f"  H_{n - 1}(V) = " + " + ".join(f"({c:.6e})*V^{j}" for j, c in enumerate(hcoef)))
+    print(f"  a{n}(V) = " + " + ".join(f"({c:.6e})*V^{j}" for j, c in enumerate(acoef)))
+    roots = exact_crossings(gear, vmin=vmin, vmax=vmax)
+    if not roots:
+        print(f"  no crossing in ({vmin:g}, {vmax:g}] m/s")
+    for r in roots:
+        print(f"  {r['kind']} crossing at V = {r['speed_m_s']:.10g} m/s, "
+              f"f = {r['frequency_hz']:.10g} Hz")
+
+
+@app.command("sweep")
+def sweep_cmd(source: SourceArg = None,
+              grid: Annotated[Optional[list[str]], typer.Option(
+                  "--grid", help="NAME=START:STOP:COUNT; repeatable (Cartesian product).")] = None,
+              out: Annotated[Optional[str], typer.Option("--out", help="Output file (.csv).")] = None,
+              set_: SetOpt = None, tire: TireOpt = None,
+              vmin: VminOpt = 0.0, vmax: VmaxOpt = 200.0) -> None:
+    """Critical speed and frequency at every point of a parameter grid."""
+    from .stability import check_speed_range
+    from .sweeps import parse_grid, sweep
+
+    if not grid:
+        raise InputError("--grid: at least one NAME=START:STOP:COUNT is required")
+    if not out:
+        raise InputError("--out: an output file (.csv) is required")
+    if not out.lower().endswith(".csv"):
+        raise InputError(f"--out {out}: unsupported file type (use .csv)")
+    check_speed_range(vmin, vmax)
+    gear = _gear(source, set_, tire)
+    axes = [parse_grid(g, gear.model.Parameters.names()) for g in grid]
+    result = sweep(gear, axes, vmin=vmin, vmax=vmax)
+    result.write(out)
+    crit = result.batch.critical_speed
+    found = np.isfinite(crit)
+    msg = f"{out}: {crit.size} grid points"
+    if found.any():
+        msg += f"; critical speed {np.nanmin(crit):.4g} to {np.nanmax(crit):.4g} m/s"
+    if not found.all():
+        msg += f"; {int((~found).sum())} without a destabilizing crossing"
+    print(msg)
+
+
+@app.command("presets")
+def presets_cmd() -> None:
+    """List the built-in presets."""
+    for name in preset_names():
+        print(name)
+
+
+def run(argv: list[str] | None = None) -> int:
+    """Run the command line on ``argv``; return the exit status (2 for bad input)."""
+    try:
+        code = app(args=argv, prog_name="shimmylab", standalone_mode=False)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # click's exceptions (typer may vendor click: match by shape)
+        kind = type(exc).__name__
+        if kind == "NoArgsIsHelpError":  # the help text is already printed
+            return 2
+        if kind == "Abort":
+            print("error: aborted", file=sys.stderr)
+            return 130
+        if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
+            print(f"error: {exc.format_message()}", file=sys.stderr)
+            return 2
+        raise
+    return code if isinstance(code, int) else 0
+
+
+def main() -> None:
+    """Console-script entry point."""
+    sys.exit(run())
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,22 @@
+"""The model library. Every model is registered here by its name."""
+
+from __future__ import annotations
+
+from ..errors import InputError, suggest
+from .base import Model, PolyMatrix, SymbolicSystem
+from .xiao2025 import Xiao2025, Xiao2025Parameters
+
+__all__ = ["Model", "PolyMatrix", "SymbolicSystem", "Xiao2025", "Xiao2025Parameters",
+           "MODELS", "get_model"]
+
+#: model name -> model instance
+MODELS: dict[str, Model] = {m.name: m for m in (Xiao2025(),)}
+
+
+def get_model(name: str, *, where: str = "model") -> Model:
+    """Return the registered model ``name``; raise :class:`InputError` if unknown."""
+    try:
+        return MODELS[name]
+    except (KeyError, TypeError):
+        raise InputError(f"{where}: unknown model '{name}'{suggest(str(name), MODELS)};"
+                         f" models: {', '.join(MODELS)}") from None

@@ -1,0 +1,199 @@
+"""The seed model: Xiao, Zhao, Wu and Zhu (2025), eqs. (1)-(10).
+
+Nose gear with strut lateral bending (y), torsion about the strut axis
+(theta) and tire lateral deformation (Delta), with a diagonal brace and shimmy
+damper mounted at H1 below the gear mounting point. Sign conventions and the
+derivation from one geometry are in ``docs/conventions.md``.
+
+Equations (SI units)::
+
+    m y'' + m Lcg theta'' + Cs1 y' + Ks1 y + Fn = 0                          (4)
+    I theta'' + m Lcg y'' + (Ctheta + Csh) theta' + Ktheta theta
+        + Fn Leff + Mn = 0                                                   (5)
+    Delta' = V theta + y' + Leff theta'           (tire = "point", as printed) (6)
+    Delta' + (V/sigma) Delta = V theta + y' + Leff theta'  (tire = "stretched-string")
+
+    Fn = KDelta Delta + CDelta Delta',   Mn = Kphi phi + Cphi phi',  phi = Delta/sigma
+    Keff = K1 (H1/Lg)^2,  Ceff = C1 (H1/Lg)^2,  Ks1 = Ks + Keff,  Cs1 = Cs + Ceff  (1, 2)
+    Leff = L + R tan(delta)                                                  (3)
+
+With the material constants E and G given, the strut coefficients follow
+from the geometry (a cantilever of circular section, diameter d, length Lg)::
+
+    Ks = 3 E pi d^4 / (64 Lg^3)                 (7)
+    Cs = 2 zeta sqrt(Ks m)                      (8)
+    Ktheta = G pi d^4 / (32 Lg)                 (9)
+    Ctheta = 2 zeta sqrt(Ktheta I)              (10, as read: see docs)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import numpy as np
+import sympy as sp
+from pydantic import model_validator
+
+from ..parameters import ParameterSet, param
+from .base import Model, SymbolicSystem
+
+TIRES = ("point", "stretched-string")
+
+
+class Xiao2025Parameters(ParameterSet):
+    """Parameters of the Xiao et al. (2025) nose gear; names are Table 1's symbols.
+
+    All values SI. ``E`` and ``G`` are optional: given together, they replace
+    ``Ks``, ``Cs``, ``Ktheta`` and ``Ctheta`` by eqs. (7)-(10).
+    """
+
+    m: float = param("kg", "Mass of wheel and strut assembly", gt=0)
+    R: float = param("m", "Wheel radius")
+    delta: float = param("rad", "Rake angle")
+    zeta: float = param("-", "Damping ratio of the strut material (eqs. 8, 10)", ge=0)
+    H: float = param("m", "Landing gear height (not used by eqs. 1-10)")
+    H1: float = param("m", "Distance from brace/damper attachment to gear mounting point")
+    Lg: float = param("m", "Strut height", gt=0)
+    d: float = param("m", "Strut diameter", gt=0)
+    L: float = param("m", "Stability margin (mechanical trail)")
+    Lcg: float = param("m", "Distance from the wheel-strut centre of mass to the strut axis")
+    I: float = param("kg m^2", "Moment of inertia of wheel-strut assembly about the strut axis",
+                     gt=0)
+    Ks: float = param("N/m", "Lateral bending stiffness of the strut")
+    Cs: float = param("N s/m", "Lateral bending damping of the strut")
+    Ktheta: float = param("N m/rad", "Torsional stiffness of the strut")
+    Ctheta: float = param("N m s/rad", "Torsional damping of the strut")
+    K1: float = param("N/m", "Lateral stiffness of the diagonal brace")
+    C1: float = param("N s/m", "Lateral damping of the diagonal brace")
+    KDelta: float = param("N/m", "Lateral stiffness of the tire", gt=0)
+    CDelta: float = param("N s/m", "Lateral damping of the tire")
+    Kphi: float = param("N m/rad", "Torsional (aligning) stiffness of the tire")
+    Cphi: float = param("N m s/rad", "Torsional (aligning) damping of the tire")
+    sigma: float = param("m", "Relaxation length of the tire", gt=0)
+    Csh: float = param("N m s/rad", "Shimmy damper damping")
+    E: float | None = param("Pa", "Elastic modulus of the strut (optional, eqs. 7-8)", None, gt=0)
+    G: float | None = param("Pa", "Shear modulus of the strut (optional, eqs. 9-10)", None, gt=0)
+
+    @model_validator(mode="after")
+    def _check(self) -> Xiao2025Parameters:
+        if (self.E is None) != (self.G is None):
+            raise ValueError("E and G must be given together (eqs. 7-10), or neither")
+        if self.I <= self.m * self.Lcg ** 2:
+            raise ValueError(f"I = {self.I} must exceed m*Lcg^2 = {self.m * self.Lcg ** 2:g}"
+                             " (inertia about the strut axis includes m*Lcg^2)")
+        return self
+
+
+def geometry_stiffness(p: Mapping[str, Any]) -> dict[str, Any]:
+    """Strut coefficients from the material and geometry, eqs. (7)-(10).
+
+    Parameters
+    ----------
+    p : mapping
+        Needs ``E, G, d, Lg, zeta, m, I`` (SI); floats or arrays.
+
+    Returns
+    -------
+    dict
+        ``Ks`` [N/m], ``Cs`` [N s/m], ``Ktheta`` [N m/rad], ``Ctheta`` [N m s/rad].
+    """
+    ks = 3.0 * p["E"] * np.pi * p["d"] ** 4 / (64.0 * p["Lg"] ** 3)
+    kt = p["G"] * np.pi * p["d"] ** 4 / (32.0 * p["Lg"])
+    return {"Ks": ks, "Cs": 2.0 * p["zeta"] * np.sqrt(ks * p["m"]),
+            "Ktheta": kt, "Ctheta": 2.0 * p["zeta"] * np.sqrt(kt * p["I"])}
+
+
+class Xiao2025(Model):
+    """Nose gear with strut height, diagonal brace and shimmy damper (Xiao et al. 2025)."""
+
+    name: ClassVar[str] = "xiao2025"
+    title: ClassVar[str] = "Xiao et al. (2025) nose gear: bending y, torsion theta, tire Delta"
+    Parameters = Xiao2025Parameters
+    state_names = ("y", "theta", "Delta", "y_dot", "theta_dot")
+    state_units = ("m", "rad", "m", "m/s", "rad/s")
+    options: ClassVar[dict[str, tuple[str, ...]]] = {"tire": TIRES}
+
+    def strut(self, p: Mapping[str, Any]) -> dict[str, Any]:
+        """Ks, Cs, Ktheta, Ctheta in use: eqs. (7)-(10) if E and G are given, else as given."""
+        if p.get("E") is not None and p.get("G") is not None:
+            return geometry_stiffness(p)
+        return {k: p[k] for k in ("Ks", "Cs", "Ktheta", "Ctheta")}
+
+    def quantities(self, p: Mapping[str, Any]) -> dict[str, Any]:
+        s = self.strut(p)
+        ratio2 = (p["H1"] / p["Lg"]) ** 2
+        return {
+            "m": p["m"], "I": p["I"], "Lcg": p["Lcg"],
+            "Ks1": s["Ks"] + p["K1"] * ratio2,
+            "Cs1": s["Cs"] + p["C1"] * ratio2,
+            "Ktheta": s["Ktheta"], "Ctheta": s["Ctheta"], "Csh": p["Csh"],
+            "Leff": p["L"] + p["R"] * np.tan(p["delta"]),
+            "KDelta": p["KDelta"], "CDelta": p["CDelta"],
+            "Kphi": p["Kphi"], "Cphi": p["Cphi"], "sigma": p["sigma"],
+        }
+
+    def derived(self, p: Mapping[str, Any]) -> dict[str, tuple[Any, str, str]]:
+        s = self.strut(p)
+        q = self.quantities(p)
+        ratio2 = (p["H1"] / p["Lg"]) ** 2
+        out: dict[str, tuple[Any, str, str]] = {}
+        if p.get("E") is not None:
+            out["Ks"] = (s["Ks"], "N/m", "eq. 7: 3 E pi d^4 / (64 Lg^3)")
+            out["Cs"] = (s["Cs"], "N s/m", "eq. 8: 2 zeta sqrt(Ks m)")
+            out["Ktheta"] = (s["Ktheta"], "N m/rad", "eq. 9: G pi d^4 / (32 Lg)")
+            out["Ctheta"] = (s["Ctheta"], "N m s/rad", "eq. 10 (read): 2 zeta sqrt(Ktheta I)")
+        out["Keff"] = (p["K1"] * ratio2, "N/m", "eq. 1: K1 (H1/Lg)^2")
+        out["Ceff"] = (p["C1"] * ratio2, "N s/m", "eq. 1: C1 (H1/Lg)^2")
+        out["Ks1"] = (q["Ks1"], "N/m", "eq. 2: Ks + Keff")
+        out["Cs1"] = (q["Cs1"], "N s/m", "eq. 2: Cs + Ceff")
+        out["Leff"] = (q["Leff"], "m", "eq. 3: L + R tan(delta)")
+        return out
+
+    def consistency(self, p: Mapping[str, Any]) -> list[tuple[str, float, float, str]]:
+        """Given values against the paper's own formulas.
+
+        Returns
+        -------
+        list of (name, given, from formula, formula)
+            Only for coefficients that were given (not derived from E and G).
+        """
+        if p.get("E") is not None:
+            return []
+        rows = [
+            ("Cs", p["Cs"], 2 * p["zeta"] * np.sqrt(p["Ks"] * p["m"]), "eq. 8: 2 zeta sqrt(Ks m)"),
+            ("Ctheta", p["Ctheta"], 2 * p["zeta"] * np.sqrt(p["Ktheta"] * p["I"]),
+             "eq. 10: 2 zeta sqrt(Ktheta I)"),
+            ("Ctheta", p["Ctheta"], 2 * p["zeta"] * np.sqrt(p["Ktheta"] * np.pi * p["d"] ** 4 / 32),
+             "eq. 10 as printed: 2 zeta sqrt(Ktheta J), J = pi d^4/32 [m^4]"),
+        ]
+        e = p["Ks"] * 64 * p["Lg"] ** 3 / (3 * np.pi * p["d"] ** 4)
+        g = p["Ktheta"] * 32 * p["Lg"] / (np.pi * p["d"] ** 4)
+        rows.append(("E", e, 2.1e11, "E implied by Ks through eq. 7, against steel"))
+        rows.append(("G", g, 8.1e10, "G implied by Ktheta through eq. 9, against steel"))
+        rows.append(("nu", e / (2 * g) - 1, 0.3,
+                     "Poisson ratio E/(2G) - 1 implied by Ks and Ktheta (isotropic: <= 0.5)"))
+        return rows
+
+    def equations(self, options: Mapping[str, str]) -> SymbolicSystem:
+        y, th, dl, yd, thd, v = sp.symbols("y theta Delta y_dot theta_dot V", real=True)
+        names = ("m", "I", "Lcg", "Ks1", "Cs1", "Ktheta", "Ctheta", "Csh", "Leff",
+                 "KDelta", "CDelta", "Kphi", "Cphi", "sigma")
+        q = dict(zip(names, sp.symbols(names, real=True), strict=True))
+        # eq. (6): tire deformation rate; the relaxation term is the tire option
+        delta_rate = v * th + yd + q["Leff"] * thd
+        if options.get("tire", "point") == "stretched-string":
+            delta_rate -= v / q["sigma"] * dl
+        fn = q["KDelta"] * dl + q["CDelta"] * delta_rate
+        mn = (q["Kphi"] * dl + q["Cphi"] * delta_rate) / q["sigma"]
+        force = sp.Matrix([
+            yd,
+            thd,
+            delta_rate,
+            -q["Cs1"] * yd - q["Ks1"] * y - fn,                                      # (4)
+            -(q["Ctheta"] + q["Csh"]) * thd - q["Ktheta"] * th - q["Leff"] * fn - mn,  # (5)
+        ])
+        mass = sp.diag(1, 1, 1, sp.Matrix([[q["m"], q["m"] * q["Lcg"]],
+                                            [q["m"] * q["Lcg"], q["I"]]]))
+        return SymbolicSystem(states=(y, th, dl, yd, thd), speed=v,
+                              quantities=tuple(q.values()), mass=mass, force=force)

@@ -1,0 +1,312 @@
+"""Validated parameter sets, parameter files (TOML) and the built-in presets.
+
+A *source* is what every command takes: a preset name (``xiao2025-table1``)
+or the path of a TOML file laid out as::
+
+    model = "xiao2025"          # which model the parameters belong to
+    title = "My gear"           # optional
+    reference = "where the values come from"   # optional
+
+    [options]                   # optional, model options (e.g. the tire law)
+    tire = "point"
+
+    [parameters]                # SI units, names exactly as the model lists them
+    m = 15.0
+    ...
+
+    [assumed]                   # optional: values not taken from the reference,
+    L = "why this value"        # each with the reason; shown as *assumed*
+
+All values are SI (kg, m, s, N, rad). ``--set NAME=VALUE`` overrides one
+parameter after the file is read.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, ClassVar
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from .errors import InputError, suggest
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .models.base import Model
+
+__all__ = [
+    "Gear",
+    "ParameterSet",
+    "param",
+    "load_source",
+    "preset_names",
+    "parse_assignment",
+]
+
+DEFAULT_SOURCE = "xiao2025-table1"
+_TOP_LEVEL_KEYS = {"model", "title", "reference", "options", "parameters", "assumed"}
+
+
+def param(unit: str, description: str, default: Any = ..., **constraints: Any) -> Any:
+    """Declare one parameter field: its SI unit, meaning and bounds.
+
+    Parameters
+    ----------
+    unit : str
+        SI unit, as printed by ``shimmylab params show`` (``"-"`` if none).
+    description : str
+        Meaning of the parameter, one line.
+    default : optional
+        ``...`` (the default) makes the parameter required; ``None`` optional.
+    **constraints
+        Passed to :func:`pydantic.Field` (``gt=0`` for positive values).
+    """
+    return Field(default, description=description, json_schema_extra={"unit": unit},
+                 **constraints)
+
+
+class ParameterSet(BaseModel):
+    """Base class of every model's parameter set: named, SI, validated, frozen.
+
+    Subclasses declare fields with :func:`param`. Values must be finite real
+    numbers; unknown names are rejected.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
+
+    #: cross-field constraints that also hold for sweeps, as
+    #: ``(description, function of a mapping of numpy arrays -> bool array)``
+    constraints: ClassVar[tuple[tuple[str, Any], ...]] = ()
+
+    @classmethod
+    def names(cls) -> list[str]:
+        """All parameter names, in declaration order."""
+        return list(cls.model_fields)
+
+    @classmethod
+    def required_names(cls) -> list[str]:
+        """Names that a parameter file must give."""
+        return [n for n, f in cls.model_fields.items() if f.is_required()]
+
+    @classmethod
+    def unit(cls, name: str) -> str:
+        """SI unit of parameter ``name``."""
+        extra = cls.model_fields[name].json_schema_extra or {}
+        return str(extra.get("unit", "-"))
+
+    @classmethod
+    def description(cls, name: str) -> str:
+        """One-line meaning of parameter ``name``."""
+        return cls.model_fields[name].description or ""
+
+    def values(self) -> dict[str, float]:
+        """The given values as a plain dict (optional parameters left out if unset)."""
+        return {k: float(v) for k, v in self.model_dump().items() if v is not None}
+
+
+@dataclass(frozen=True)
+class Gear:
+    """A loaded source: a model, its validated parameters and options.
+
+    Attributes
+    ----------
+    model : Model
+        The model the parameters belong to.
+    parameters : ParameterSet
+        Validated parameter values, SI units.
+    options : dict
+        Model options (for example ``{"tire": "point"}``), defaults filled in.
+    source : str
+        The preset name or file path the gear was read from.
+    title, reference : str
+        Free text from the file.
+    assumed : dict
+        Parameter name -> reason, for values the reference does not give.
+    overrides : dict
+        Values set on the command line with ``--set``.
+    """
+
+    model: Model
+    parameters: ParameterSet
+    options: dict[str, str]
+    source: str
+    title: str = ""
+    reference: str = ""
+    assumed: dict[str, str] = field(default_factory=dict)
+    overrides: dict[str, float] = field(default_factory=dict)
+
+    def values(self) -> dict[str, float]:
+        """Parameter values as a plain dict, SI units."""
+        return self.parameters.values()
+
+    def with_values(self, **values: float) -> Gear:
+        """A copy with some parameters replaced (validated again)."""
+        merged = {**self.values(), **values}
+        params = validate_parameters(self.model.Parameters, merged, where=self.source)
+        return Gear(self.model, params, dict(self.options), self.source, self.title,
+                    self.reference, dict(self.assumed), {**self.overrides, **values})
+
+
+def preset_names() -> list[str]:
+    """Names of the presets that ship with shimmylab."""
+    folder = resources.files("shimmylab") / "presets"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def parse_assignment(text: str, *, option: str = "--set") -> tuple[str, str]:
+    """Split ``NAME=VALUE``; raise :class:`InputError` if malformed."""
+    name, sep, value = text.partition("=")
+    name, value = name.strip(), value.strip()
+    if not sep or not name or not value:
+        raise InputError(f"{option} {text!r}: expected NAME=VALUE")
+    return name, value
+
+
+def parse_number(text: str, *, what: str) -> float:
+    """Parse a finite float; raise :class:`InputError` naming ``what`` otherwise."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError(f"{what}: {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise InputError(f"{what}: must be a finite number (got {text})")
+    return value
+
+
+def _read_toml(source: str) -> tuple[dict[str, Any], str]:
+    if source in preset_names():
+        text = (resources.files("shimmylab") / "presets" / f"{source}.toml").read_text("utf-8")
+        label = source
+    else:
+        path = Path(source)
+        if path.suffix.lower() != ".toml" and not path.exists():
+            raise InputError(
+                f"unknown preset or missing file '{source}'{suggest(source, preset_names())};"
+                f" presets: {', '.join(preset_names())}")
+        try:
+            text = path.read_text("utf-8")
+        except FileNotFoundError:
+            raise InputError(f"{source}: no such file") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(f"{source}: cannot read file ({exc.__class__.__name__})") from None
+        label = source
+    try:
+        return tomllib.loads(text), label
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{label}: malformed TOML ({exc})") from None
+
+
+def _error_message(exc: ValidationError, where: str) -> str:
+    err = exc.errors()[0]
+    loc = ".".join(str(p) for p in err["loc"])
+    msg = err["msg"].removeprefix("Value error, ")
+    msg = msg[0].lower() + msg[1:]
+    if "input" in err and loc:
+        return f"{where}: parameter '{loc}' = {err['input']!r}: {msg}"
+    return f"{where}: {msg}"
+
+
+def validate_parameters(cls: type[ParameterSet], values: Mapping[str, Any], *,
+                        where: str) -> ParameterSet:
+    """Validate ``values`` against ``cls``; unknown or missing names are errors.
+
+    Raises
+    ------
+    InputError
+        One line naming the parameter and ``where`` (the file or preset).
+    """
+    known = cls.names()
+    for name in values:
+        if name not in known:
+            raise InputError(f"{where}: unknown parameter '{name}'{suggest(name, known)}")
+    for name in cls.required_names():
+        if name not in values:
+            raise InputError(f"{where}: missing required parameter '{name}'"
+                             f" [{cls.unit(name)}]: {cls.description(name)}")
+    for name, value in values.items():
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise InputError(f"{where}: parameter '{name}' = {value!r} is not a number")
+    try:
+        return cls(**values)
+    except ValidationError as exc:
+        raise InputError(_error_message(exc, where)) from None
+
+
+def _validate_options(model: Model, options: Mapping[str, Any], where: str) -> dict[str, str]:
+    resolved = {name: allowed[0] for name, allowed in model.options.items()}
+    for name, value in options.items():
+        if name not in model.options:
+            raise InputError(f"{where}: unknown option '{name}' for model '{model.name}'"
+                             f"{suggest(name, model.options)}")
+        allowed = model.options[name]
+        if value not in allowed:
+            raise InputError(f"{where}: option {name} = {value!r}: must be one of"
+                             f" {', '.join(allowed)}")
+        resolved[name] = value
+    return resolved
+
+
+def load_source(source: str | None = None, *, sets: Iterable[str] = (),
+                options: Mapping[str, str] | None = None) -> Gear:
+    """Load a preset or TOML file, apply ``--set`` overrides, validate.
+
+    Parameters
+    ----------
+    source : str, optional
+        Preset name or TOML path; default ``xiao2025-table1``.
+    sets : iterable of str
+        ``NAME=VALUE`` overrides, applied in order.
+    options : mapping, optional
+        Model options that override the file's ``[options]`` table.
+
+    Returns
+    -------
+    Gear
+
+    Raises
+    ------
+    InputError
+        Malformed file, unknown model, unknown or missing parameter, bad value.
+    """
+    from .models import get_model
+
+    source = source or DEFAULT_SOURCE
+    data, label = _read_toml(source)
+    for key in data:
+        if key not in _TOP_LEVEL_KEYS:
+            raise InputError(f"{label}: unknown key '{key}'{suggest(key, _TOP_LEVEL_KEYS)}")
+    if "model" not in data:
+        raise InputError(f"{label}: missing key 'model' (for example model = \"xiao2025\")")
+    model = get_model(data["model"], where=label)
+    params = data.get("parameters")
+    if not isinstance(params, dict):
+        raise InputError(f"{label}: missing [parameters] table")
+    assumed = data.get("assumed", {})
+    if not isinstance(assumed, dict) or not all(isinstance(v, str) for v in assumed.values()):
+        raise InputError(f"{label}: [assumed] must map parameter names to reasons (strings)")
+    for name in assumed:
+        if name not in model.Parameters.names():
+            raise InputError(f"{label}: [assumed] names unknown parameter '{name}'"
+                             f"{suggest(name, model.Parameters.names())}")
+    file_options = data.get("options", {})
+    if not isinstance(file_options, dict):
+        raise InputError(f"{label}: [options] must be a table")
+    opts = _validate_options(model, {**file_options, **(options or {})}, label)
+
+    values = dict(params)
+    overrides: dict[str, float] = {}
+    for text in sets:
+        name, raw = parse_assignment(text)
+        if name not in model.Parameters.names():
+            raise InputError(f"--set {text}: unknown parameter '{name}'"
+                             f"{suggest(name, model.Parameters.names())}")
+        overrides[name] = values[name] = parse_number(raw, what=f"--set {name}")
+    where = label if not overrides else f"{label} (with --set)"
+    parameters = validate_parameters(model.Parameters, values, where=where)
+    return Gear(model=model, parameters=parameters, options=opts, source=label,
+                title=str(data.get("title", "")), reference=str(data.get("reference", "")),
+                assumed=dict(assumed), overrides=overrides)

@@ -1,0 +1,611 @@
+"""Linear stability: eigenvalues, and every stability-boundary crossing, exactly.
+
+The engine works on the linearisation ``A(V) = sum_k V**k A_k`` of any model
+(:class:`shimmylab.models.PolyMatrix`), for a whole batch of parameter sets at
+once. An eigenvalue crosses the imaginary axis at speed V only if
+
+* ``det A(V) = 0`` (a real eigenvalue through zero: static divergence), or
+* ``det(2 A(V) (.) I) = 0`` (two eigenvalues summing to zero; a complex pair
+  on the imaginary axis is one such case: a Hopf crossing, shimmy onset).
+
+``2A (.) I`` is the bialternate product, whose eigenvalues are
+``lambda_i + lambda_j`` (i < j). Both conditions are polynomial eigenvalue
+problems in V, solved exactly (no speed grid) by a shifted companion
+linearisation and batched eigenvalue solves. Candidates are then checked
+(a real pair ``+-mu`` also sums to zero and is rejected), refined by Newton's
+method on the crossing eigenvalue, and classified by the sign of
+``d Re(lambda)/dV`` from left and right eigenvectors.
+
+An independent route, ``method="hurwitz"``, finds the same speeds as the real
+roots of the Hurwitz determinant ``H_{n-1}(V)`` and of ``a_n(V)``, built from
+the model's symbolic characteristic polynomial (Orlando's formula: ``H_{n-1}``
+is proportional to ``prod_{i<j} (lambda_i + lambda_j)``).
+
+Conventions: speeds in m/s, eigenvalues in 1/s, frequencies in Hz
+(``Im(lambda) / 2 pi``), damping ratio ``-Re(lambda)/|lambda|``. Crossings
+are reported in the half-open range ``(vmin, vmax]``; ``stable_at_vmin`` is
+the stability just above ``vmin``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from .errors import InputError
+from .models.base import PolyMatrix
+from .parameters import Gear
+
+__all__ = [
+    "Crossing",
+    "CriticalSpeedResult",
+    "CriticalBatch",
+    "EigenResult",
+    "bialternate",
+    "critical_speeds",
+    "critical_speeds_batch",
+    "eigenvalues",
+    "check_speed_range",
+]
+
+Method = Literal["bialternate", "hurwitz"]
+
+# relative tolerance on |Re(lambda)| / |lambda| for a candidate root to be kept
+_CANDIDATE_TOL = 1e-4
+_ACCEPT_TOL = 1e-8
+
+
+# --------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class Crossing:
+    """One crossing of the imaginary axis by an eigenvalue (pair).
+
+    Attributes
+    ----------
+    speed_m_s : float
+        Speed of the crossing [m/s].
+    frequency_hz : float
+        ``Im(lambda)/(2 pi)`` of the crossing eigenvalue [Hz]; 0 for divergence.
+    direction : {"destabilizing", "stabilizing"}
+        Whether the eigenvalue moves into (``d Re/dV > 0``) or out of the right
+        half plane as speed increases.
+    kind : {"hopf", "divergence"}
+        A complex pair (oscillatory shimmy) or a real eigenvalue through zero.
+    slope_1_m : float
+        ``d Re(lambda)/dV`` at the crossing [1/m].
+    unstable_after : int
+        Number of eigenvalues with positive real part just above the crossing.
+    """
+
+    speed_m_s: float
+    frequency_hz: float
+    direction: str
+    kind: str
+    slope_1_m: float
+    unstable_after: int
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict of the fields."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class CriticalSpeedResult:
+    """All stability-boundary crossings of one gear in a speed range.
+
+    Attributes
+    ----------
+    model : str
+        Model name.
+    source : str
+        Preset name or file the gear came from.
+    options : dict
+        Model options used (for example the tire law).
+    speed_range_m_s : tuple of float
+        ``(vmin, vmax)`` [m/s].
+    stable_at_vmin : bool
+        All eigenvalues in the left half plane just above vmin.
+    crossings : list of Crossing
+        Ordered by speed.
+    critical_speed_m_s, critical_frequency_hz : float or None
+        The lowest destabilizing crossing, or None if there is none.
+    method : str
+        Which route found the crossings.
+    """
+
+    model: str
+    source: str
+    options: dict[str, str]
+    speed_range_m_s: tuple[float, float]
+    stable_at_vmin: bool
+    crossings: list[Crossing]
+    critical_speed_m_s: float | None
+    critical_frequency_hz: float | None
+    method: str = "bialternate"
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (the ``shimmylab critical --json`` object)."""
+        d = asdict(self)
+        d["speed_range_m_s"] = list(self.speed_range_m_s)
+        return d
+
+    def to_json(self) -> str:
+        """One JSON object."""
+        return json.dumps(self.to_dict(), indent=2)
+
+
+@dataclass(frozen=True)
+class EigenResult:
+    """Eigenvalues at one speed, one row per mode.
+
+    A mode is a real eigenvalue or a complex-conjugate pair (listed once, with
+    positive imaginary part). Sorted by real part, least stable first.
+
+    Attributes
+    ----------
+    speed_m_s : float
+    eigenvalues : ndarray of complex
+        One per mode [1/s].
+    frequency_hz : ndarray
+        Damped frequency ``Im/(2 pi)`` [Hz].
+    damping_ratio : ndarray
+        ``-Re/|lambda|`` [-]; negative for a growing mode.
+    """
+
+    speed_m_s: float
+    eigenvalues: np.ndarray
+    frequency_hz: np.ndarray
+    damping_ratio: np.ndarray
+    state_names: tuple[str, ...] = field(default=())
+
+    @property
+    def stable(self) -> bool:
+        """True if every eigenvalue has a negative real part."""
+        return bool(np.all(self.eigenvalues.real < 0))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict."""
+        return {
+            "speed_m_s": self.speed_m_s,
+            "stable": self.stable,
+            "modes": [
+                {"real_1_s": float(ev.real), "imag_rad_s": float(ev.imag),
+                 "frequency_hz": float(f), "damping_ratio": float(z)}
+                for ev, f, z in zip(self.eigenvalues, self.frequency_hz,
+                                    self.damping_ratio, strict=True)
+            ],
+        }
+
+
+@dataclass
+class CriticalBatch:
+    """Crossings for a batch of B parameter sets (arrays, NaN-padded).
+
+    Attributes
+    ----------
+    speed, frequency, slope : ndarray, shape (B, K)
+        Crossing speeds [m/s], frequencies [Hz] and ``d Re/dV`` [1/m], sorted by
+        speed; NaN where a configuration has fewer than K crossings.
+    hopf : ndarray of bool, shape (B, K)
+        Complex-pair (True) or real (False) crossing.
+    stable_at_vmin : ndarray of bool, shape (B,)
+    vmin, vmax : float
+    """
+
+    speed: np.ndarray
+    frequency: np.ndarray
+    slope: np.ndarray
+    hopf: np.ndarray
+    stable_at_vmin: np.ndarray
+    unstable_after: np.ndarray
+    vmin: float
+    vmax: float
+
+    @property
+    def critical_speed(self) -> np.ndarray:
+        """Lowest destabilizing crossing per configuration [m/s] (NaN if none)."""
+        return self._first_destabilizing(self.speed)
+
+    @property
+    def critical_frequency(self) -> np.ndarray:
+        """Frequency at :attr:`critical_speed` [Hz] (NaN if none)."""
+        return self._first_destabilizing(self.frequency)
+
+    def _first_destabilizing(self, values: np.ndarray) -> np.ndarray:
+        mask = self.slope > 0
+        first = np.argmax(mask, axis=1)
+        out = values[np.arange(len(values)), first] if values.size else np.zeros(0)
+        return np.where(mask.any(axis=1), out, np.nan)
+
+    def crossings(self, index: int) -> list[Crossing]:
+        """The crossings of configuration ``index`` as objects."""
+        rows = []
+        for k in range(self.speed.shape[1]):
+            v = self.speed[index, k]
+            if np.isnan(v):
+                break
+            rows.append(Crossing(
+                speed_m_s=float(v), frequency_hz=float(self.frequency[index, k]),
+                direction="destabilizing" if self.slope[index, k] > 0 else "stabilizing",
+                kind="hopf" if self.hopf[index, k] else "divergence",
+                slope_1_m=float(self.slope[index, k]),
+                unstable_after=int(self.unstable_after[index, k])))
+        return rows
+
+
+# --------------------------------------------------------------------------- helpers
+def check_speed_range(vmin: float, vmax: float) -> None:
+    """Raise :class:`InputError` unless ``0 <= vmin < vmax`` (finite)."""
+    for name, v in (("--vmin", vmin), ("--vmax", vmax)):
+        if not math.isfinite(v):
+            raise InputError(f"{name}: must be a finite number (got {v})")
+        if v < 0:
+            raise InputError(f"{name}: speeds must not be negative (got {v})")
+    if vmin >= vmax:
+        raise InputError(f"--vmin/--vmax: vmin ({vmin}) must be less than vmax ({vmax})")
+
+
+def bialternate(a: np.ndarray) -> np.ndarray:
+    """Bialternate product ``2A (.) I`` of a batch of square matrices.
+
+    Parameters
+    ----------
+    a : ndarray, shape (..., n, n)
+
+    Returns
+    -------
+    ndarray, shape (..., n(n-1)/2, n(n-1)/2)
+        Its eigenvalues are ``lambda_i + lambda_j`` for ``i < j``. Built as the
+        action ``X -> A X + X A^T`` on antisymmetric matrices X.
+    """
+    n = a.shape[-1]
+    p, q = np.tril_indices(n, -1)
+    eye = np.eye(n)
+    pp, qq, rr, ss = p[:, None], q[:, None], p[None, :], q[None, :]
+    return (a[..., pp, rr] * eye[qq, ss] - a[..., pp, ss] * eye[qq, rr]
+            + eye[pp, rr] * a[..., qq, ss] - eye[pp, ss] * a[..., qq, rr])
+
+
+def _shift_powers(coeffs: Mapping[int, np.ndarray]) -> list[np.ndarray]:
+    """Coefficients P_0..P_d of V**(-kmin) * sum_k V**k A_k (clears 1/V terms)."""
+    kmin, kmax = min(coeffs), max(coeffs)
+    shape = next(iter(coeffs.values())).shape
+    return [coeffs.get(k, np.zeros(shape)) for k in range(kmin, kmax + 1)]
+
+
+def _pencil_roots(coeffs: Mapping[int, np.ndarray], vmin: float, vmax: float) -> np.ndarray:
+    """All finite V with ``det(sum_k V**k C_k) = 0``, for a batch.
+
+    Shifted companion linearisation: with V = s + 1/mu the matrix polynomial
+    becomes monic in mu after multiplying by ``Q(s)^-1``; the eigenvalues mu of
+    its block companion give every root (infinite roots map to mu = 0). Two
+    shifts are tried so that Q(s) is well conditioned.
+
+    Returns
+    -------
+    ndarray of complex, shape (B, d*N)
+        Roots, NaN for infinite ones (or ones far outside the range).
+    """
+    p = _shift_powers(coeffs)
+    d = len(p) - 1
+    batch, size = p[0].shape[0], p[0].shape[-1]
+    if d == 0:
+        return np.full((batch, 0), np.nan + 0j)
+    span = vmax - vmin
+    out = np.empty((batch, d * size), dtype=complex)
+    todo = np.arange(batch)
+    for frac in (0.5 + 0.5 / math.pi, 0.5 - 0.5 / math.e, 0.5 / math.sqrt(2.0)):
+        s = vmin + frac * span
+        q = [sum(math.comb(k, j) * s ** (k - j) * p[k][todo] for k in range(j, d + 1))
+             for j in range(d + 1)]
+        cond = np.linalg.cond(q[0])
+        good = cond < 1e10
+        if frac == 0.5 / math.sqrt(2.0):
+            good[:] = True
+        idx = todo[good]
+        if idx.size:
+            q0 = q[0][good]
+            r = [np.linalg.solve(q0, qj[good]) for qj in q[1:]]
+            comp = np.zeros((idx.size, d * size, d * size))
+            for j in range(d):
+                comp[:, :size, j * size:(j + 1) * size] = -r[j]
+            for j in range(1, d):
+                comp[:, j * size:(j + 1) * size, (j - 1) * size:j * size] = np.eye(size)
+            mu = np.linalg.eigvals(comp)
+            reach = max(abs(vmin - s), abs(vmax - s), 1e-12 * max(1.0, vmax))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                roots = s + 1.0 / mu
+            roots[np.abs(mu) < 0.25 / reach] = np.nan
+            out[idx] = roots
+        todo = todo[~good]
+        if not todo.size:
+            break
+    return out
+
+
+def _eig_at(poly: PolyMatrix, speed: np.ndarray) -> np.ndarray:
+    return np.linalg.eigvals(poly(speed))
+
+
+def _eigen_derivative(poly: PolyMatrix, speed: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """d lambda/dV for a simple eigenvalue lambda of A(V): u^H A' v / u^H v."""
+    a = poly(speed).astype(complex)
+    n = a.shape[-1]
+    shifted = a - lam[..., None, None] * np.eye(n)
+    u_mat, _sv, vh = np.linalg.svd(shifted)
+    u = u_mat[..., :, -1]
+    v = vh[..., -1, :].conj()
+    da = poly.derivative(speed)
+    num = np.einsum("...i,...ij,...j->...", u.conj(), da, v)
+    den = np.einsum("...i,...i->...", u.conj(), v)
+    return num / den
+
+
+def _select(eigs: np.ndarray, hopf: bool) -> np.ndarray:
+    """The eigenvalue that sits on the imaginary axis (best candidate)."""
+    mag = np.abs(eigs)
+    scale = mag.max(axis=-1, keepdims=True)
+    if hopf:
+        score = np.where(eigs.imag > 1e-9 * scale, np.abs(eigs.real) / np.maximum(mag, 1e-300),
+                         np.inf)
+    else:
+        score = mag / np.maximum(scale, 1e-300)
+    return np.take_along_axis(eigs, np.argmin(score, axis=-1)[..., None], axis=-1)[..., 0]
+
+
+def _refine(poly: PolyMatrix, speed: np.ndarray, hopf: bool, steps: int):
+    """Newton on Re(lambda)(V) = 0; returns speed, lambda, d lambda/dV, residual."""
+    for it in range(steps + 1):
+        lam = _select(_eig_at(poly, speed), hopf)
+        dlam = _eigen_derivative(poly, speed, lam)
+        if it == steps:
+            break
+        step = np.where(np.abs(dlam.real) > 0, lam.real / np.where(dlam.real == 0, 1, dlam.real),
+                        0.0)
+        speed = speed - step
+    eigs = _eig_at(poly, speed)
+    scale = np.abs(eigs).max(axis=-1)
+    residual = np.abs(lam.real) / np.maximum(np.abs(lam) if hopf else scale, 1e-300)
+    return speed, lam, dlam, residual
+
+
+def _classify(poly: PolyMatrix, cand: np.ndarray, hopf: bool, vmin: float, vmax: float,
+              refine: bool):
+    """Validate candidate speeds (B, K); returns per-candidate arrays (NaN = rejected)."""
+    batch, k = cand.shape
+    speed = np.full((batch, k), np.nan)
+    freq = np.full((batch, k), np.nan)
+    slope = np.full((batch, k), np.nan)
+    tol_v = 1e-9 * max(1.0, vmax)
+    real = np.abs(cand.imag) <= 1e-6 * np.maximum(1.0, np.abs(cand.real))
+    inrange = (cand.real > vmin - 1e-6 * max(1.0, vmax)) & (cand.real < vmax * (1 + 1e-6) + 1e-9)
+    ok = np.isfinite(cand) & real & inrange
+    rows, cols = np.nonzero(ok)
+    if not rows.size:
+        return speed, freq, slope
+    sub = poly.take(rows)
+    v = cand[rows, cols].real
+    lam = _select(_eig_at(sub, v), hopf)
+    eigs_scale = np.abs(_eig_at(sub, v)).max(axis=-1)
+    first = np.abs(lam.real) / np.maximum(np.abs(lam) if hopf else eigs_scale, 1e-300)
+    keep = first < _CANDIDATE_TOL
+    rows, cols, v = rows[keep], cols[keep], v[keep]
+    if not rows.size:
+        return speed, freq, slope
+    sub = poly.take(rows)
+    v, lam, dlam, residual = _refine(sub, v, hopf, steps=3 if refine else 0)
+    if refine:
+        keep = residual < _ACCEPT_TOL
+    else:
+        keep = residual < _CANDIDATE_TOL
+    keep &= (v > vmin + tol_v) & (v <= vmax + tol_v)
+    if hopf:
+        keep &= lam.imag > 0
+    speed[rows[keep], cols[keep]] = v[keep]
+    freq[rows[keep], cols[keep]] = np.abs(lam.imag[keep]) / (2 * np.pi)
+    slope[rows[keep], cols[keep]] = dlam.real[keep]
+    return speed, freq, slope
+
+
+def _hurwitz_candidates(charpoly: np.ndarray, vmin: float, vmax: float):
+    """Real-root candidates of H_{n-1}(V) and a_n(V) from charpoly coefficients.
+
+    ``charpoly[b, k, j]`` is the coefficient of ``lambda**(n-k) V**j``.
+    """
+    batch, rows, degree = charpoly.shape[0], charpoly.shape[1], charpoly.shape[2] - 1
+    n = rows - 1
+
+    def coef(k: int) -> np.ndarray | None:
+        return charpoly[:, k, :] if 0 <= k <= n else None
+
+    def mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        out = np.zeros((batch, a.shape[1] + b.shape[1] - 1))
+        for i in range(a.shape[1]):
+            out[:, i:i + b.shape[1]] += a[:, i:i + 1] * b
+        return out
+
+    size = n - 1
+    entries = [[coef(2 * (j + 1) - (i + 1)) for j in range(size)] for i in range(size)]
+    total = np.zeros((batch, size * degree + 1))
+    for perm in itertools.permutations(range(size)):
+        terms = [entries[i][perm[i]] for i in range(size)]
+        if any(t is None for t in terms):
+            continue
+        inversions = sum(1 for i in range(size) for j in range(i + 1, size) if perm[i] > perm[j])
+        prod = terms[0]
+        for t in terms[1:]:
+            prod = mul(prod, t)
+        total[:, :prod.shape[1]] += (-1) ** inversions * prod
+    return _poly_roots(total, vmax), _poly_roots(charpoly[:, n, :], vmax)
+
+
+def _poly_roots(coeffs: np.ndarray, vscale: float) -> np.ndarray:
+    """Roots of a batch of polynomials (ascending coefficients), NaN-padded."""
+    batch, m = coeffs.shape
+    scaled = coeffs * vscale ** np.arange(m)  # in u = V / vscale, so magnitudes compare
+    out = np.full((batch, max(m - 1, 0)), np.nan + 0j)
+    mag = np.abs(scaled).max(axis=1, keepdims=True)
+    nonzero = np.abs(scaled) > 1e-13 * np.where(mag > 0, mag, 1)
+    deg = np.where(nonzero.any(axis=1), m - 1 - np.argmax(nonzero[:, ::-1], axis=1), 0)
+    for d in np.unique(deg):
+        if d < 1:
+            continue
+        idx = np.nonzero(deg == d)[0]
+        c = scaled[idx, :d + 1]
+        comp = np.zeros((idx.size, d, d))
+        comp[:, 0, :] = -c[:, d - 1::-1] / c[:, d:d + 1]
+        comp[:, np.arange(1, d), np.arange(d - 1)] = 1.0
+        out[idx, :d] = np.linalg.eigvals(comp) * vscale
+    return out
+
+
+# --------------------------------------------------------------------------- engine
+def critical_speeds_batch(poly: PolyMatrix, *, vmin: float = 0.0, vmax: float = 200.0,
+                          method: Method = "bialternate", charpoly: np.ndarray | None = None,
+                          refine: bool = True) -> CriticalBatch:
+    """Every stability-boundary crossing in (vmin, vmax] for a batch of systems.
+
+    Parameters
+    ----------
+    poly : PolyMatrix
+        Batch of linearisations ``A(V)``.
+    vmin, vmax : float
+        Speed range [m/s], ``0 <= vmin < vmax``.
+    method : {"bialternate", "hurwitz"}
+        Route to the candidate speeds (see module docstring).
+    charpoly : ndarray, optional
+        Characteristic-polynomial coefficients, needed for ``method="hurwitz"``
+        (:meth:`Model.charpoly_speed_coefficients`).
+    refine : bool
+        Newton-refine each root on the crossing eigenvalue (default). With
+        False the candidate speeds are returned as the route found them, which
+        lets tests compare the routes independently.
+
+    Returns
+    -------
+    CriticalBatch
+    """
+    check_speed_range(vmin, vmax)
+    if method == "bialternate":
+        hopf_c = _pencil_roots({k: bialternate(a) for k, a in poly.coefficients.items()},
+                               vmin, vmax)
+        real_c = _pencil_roots(poly.coefficients, vmin, vmax)
+    elif method == "hurwitz":
+        if charpoly is None:
+            raise ValueError("method='hurwitz' needs the charpoly coefficients")
+        hopf_c, real_c = _hurwitz_candidates(charpoly, vmin, vmax)
+    else:
+        raise ValueError(f"unknown method {method!r}")
+    parts = [(*_classify(poly, hopf_c, True, vmin, vmax, refine), True),
+             (*_classify(poly, real_c, False, vmin, vmax, refine), False)]
+    speed = np.concatenate([p[0] for p in parts], axis=1)
+    freq = np.concatenate([p[1] for p in parts], axis=1)
+    slope = np.concatenate([p[2] for p in parts], axis=1)
+    hopf = np.concatenate([np.full(p[0].shape, p[3]) for p in parts], axis=1)
+    speed, freq, slope, hopf = _dedupe(speed, freq, slope, hopf, vmax)
+    width = int(np.max(np.sum(np.isfinite(speed), axis=1), initial=0))
+    speed, freq, slope, hopf = (x[:, :width] for x in (speed, freq, slope, hopf))
+
+    first = np.where(np.isfinite(speed[:, :1]), speed[:, :1], vmax)[:, 0] if width else \
+        np.full(poly.batch, vmax)
+    probe = vmin + 0.5 * (first - vmin)
+    unstable0 = np.sum(_eig_at(poly, probe).real > 0, axis=1)
+    step = np.where(hopf, 2, 1) * np.where(slope > 0, 1, -1)
+    unstable_after = unstable0[:, None] + np.cumsum(np.where(np.isfinite(speed), step, 0), axis=1)
+    return CriticalBatch(speed=speed, frequency=freq, slope=slope, hopf=hopf,
+                         stable_at_vmin=unstable0 == 0, unstable_after=unstable_after,
+                         vmin=float(vmin), vmax=float(vmax))
+
+
+def _dedupe(speed, freq, slope, hopf, vmax):
+    """Sort crossings by speed and drop duplicates of the same crossing."""
+    order = np.argsort(np.where(np.isfinite(speed), speed, np.inf), axis=1, kind="stable")
+    speed, freq, slope, hopf = (np.take_along_axis(x, order, axis=1)
+                                for x in (speed, freq, slope, hopf))
+    same = (np.abs(np.diff(speed, axis=1)) <= 1e-7 * max(1.0, vmax)) & \
+        (np.abs(np.diff(freq, axis=1)) <= 1e-6 * (1 + np.abs(freq[:, 1:]))) & \
+        (hopf[:, 1:] == hopf[:, :-1])
+    drop = np.concatenate([np.zeros((speed.shape[0], 1), bool), same], axis=1)
+    speed = np.where(drop, np.nan, speed)
+    order = np.argsort(np.where(np.isfinite(speed), speed, np.inf), axis=1, kind="stable")
+    return tuple(np.take_along_axis(x, order, axis=1) for x in (speed, freq, slope, hopf))
+
+
+def linearisation(gear: Gear) -> PolyMatrix:
+    """The linearisation ``A(V)`` of a gear (batch of one)."""
+    return gear.model.linear_coefficients(gear.values(), gear.options)
+
+
+def critical_speeds(gear: Gear, *, vmin: float = 0.0, vmax: float = 200.0,
+                    method: Method = "bialternate") -> CriticalSpeedResult:
+    """Every stability-boundary crossing of one gear in ``(vmin, vmax]``.
+
+    Parameters
+    ----------
+    gear : Gear
+        A loaded source (:func:`shimmylab.load_source`).
+    vmin, vmax : float
+        Speed range [m/s].
+    method : {"bialternate", "hurwitz"}
+        Route to the exact crossing speeds.
+
+    Returns
+    -------
+    CriticalSpeedResult
+
+    Examples
+    --------
+    >>> from shimmylab import load_source, critical_speeds
+    >>> r = critical_speeds(load_source("xiao2025-table1"), vmax=200)
+    >>> round(r.critical_speed_m_s, 2)
+    151.6
+    """
+    poly = linearisation(gear)
+    charpoly = (gear.model.charpoly_speed_coefficients(gear.values(), gear.options)
+                if method == "hurwitz" else None)
+    batch = critical_speeds_batch(poly, vmin=vmin, vmax=vmax, method=method, charpoly=charpoly)
+    crit = batch.critical_speed[0]
+    return CriticalSpeedResult(
+        model=gear.model.name, source=gear.source, options=dict(gear.options),
+        speed_range_m_s=(float(vmin), float(vmax)),
+        stable_at_vmin=bool(batch.stable_at_vmin[0]), crossings=batch.crossings(0),
+        critical_speed_m_s=None if np.isnan(crit) else float(crit),
+        critical_frequency_hz=None if np.isnan(crit) else float(batch.critical_frequency[0]),
+        method=method)
+
+
+def modes(eigs: np.ndarray) -> np.ndarray:
+    """One eigenvalue per mode: real ones, and each complex pair once (Im > 0)."""
+    scale = max(float(np.abs(eigs).max(initial=0.0)), 1e-300)
+    keep = eigs[eigs.imag >= -1e-12 * scale]
+    keep = np.where(np.abs(keep.imag) <= 1e-12 * scale, keep.real + 0j, keep)
+    return keep[np.argsort(-keep.real, kind="stable")]
+
+
+def eigenvalues(gear: Gear, speed: float) -> EigenResult:
+    """Eigenvalues of the linearised gear at one speed, per mode.
+
+    Parameters
+    ----------
+    gear : Gear
+    speed : float
+        Forward speed [m/s], >= 0.
+
+    Returns
+    -------
+    EigenResult
+    """
+    if not math.isfinite(speed) or speed < 0:
+        raise InputError(f"--speed: must be a finite speed >= 0 (got {speed})")
+    eigs = modes(np.linalg.eigvals(linearisation(gear)(np.array([float(speed)])))[0])
+    mag = np.abs(eigs)
+    damping = np.where(mag > 0, -eigs.real / np.where(mag > 0, mag, 1), 0.0)
+    return EigenResult(speed_m_s=float(speed), eigenvalues=eigs,
+                       frequency_hz=np.abs(eigs.imag) / (2 * np.pi), damping_ratio=damping,
+                       state_names=gear.model.state_names)
