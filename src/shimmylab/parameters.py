@@ -203,8 +203,11 @@ def _read_toml(source: str) -> tuple[dict[str, Any], str]:
 def _error_message(exc: ValidationError, where: str) -> str:
     err = exc.errors()[0]
     loc = ".".join(str(p) for p in err["loc"])
-    msg = err["msg"].removeprefix("Value error, ")
-    msg = msg[0].lower() + msg[1:]
+    msg = err["msg"]
+    if msg.startswith("Value error, "):  # our own cross-field checks
+        msg = msg.removeprefix("Value error, ")
+    else:  # pydantic's "Input should be ..."
+        msg = msg[0].lower() + msg[1:]
     if "input" in err and loc:
         return f"{where}: parameter '{loc}' = {err['input']!r}: {msg}"
     return f"{where}: {msg}"

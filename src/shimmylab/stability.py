@@ -219,9 +219,10 @@ class CriticalBatch:
 
     def _first_destabilizing(self, values: np.ndarray) -> np.ndarray:
         mask = self.slope > 0
+        if not mask.shape[1]:
+            return np.full(mask.shape[0], np.nan)
         first = np.argmax(mask, axis=1)
-        out = values[np.arange(len(values)), first] if values.size else np.zeros(0)
-        return np.where(mask.any(axis=1), out, np.nan)
+        return np.where(mask.any(axis=1), values[np.arange(len(values)), first], np.nan)
 
     def crossings(self, index: int) -> list[Crossing]:
         """The crossings of configuration ``index`` as objects."""
@@ -359,25 +360,21 @@ def _select(eigs: np.ndarray, hopf: bool) -> np.ndarray:
     return np.take_along_axis(eigs, np.argmin(score, axis=-1)[..., None], axis=-1)[..., 0]
 
 
-def _refine(poly: PolyMatrix, speed: np.ndarray, hopf: bool, steps: int):
-    """Newton on Re(lambda)(V) = 0; returns speed, lambda, d lambda/dV, residual."""
-    for it in range(steps + 1):
-        lam = _select(_eig_at(poly, speed), hopf)
-        dlam = _eigen_derivative(poly, speed, lam)
-        if it == steps:
-            break
-        step = np.where(np.abs(dlam.real) > 0, lam.real / np.where(dlam.real == 0, 1, dlam.real),
-                        0.0)
-        speed = speed - step
-    eigs = _eig_at(poly, speed)
-    scale = np.abs(eigs).max(axis=-1)
-    residual = np.abs(lam.real) / np.maximum(np.abs(lam) if hopf else scale, 1e-300)
-    return speed, lam, dlam, residual
+def _residual(eigs: np.ndarray, lam: np.ndarray, hopf: bool) -> np.ndarray:
+    """Distance of the crossing eigenvalue from the imaginary axis, relative."""
+    scale = np.abs(lam) if hopf else np.abs(eigs).max(axis=-1)
+    return np.abs(lam.real) / np.maximum(scale, 1e-300)
 
 
 def _classify(poly: PolyMatrix, cand: np.ndarray, hopf: bool, vmin: float, vmax: float,
               refine: bool):
-    """Validate candidate speeds (B, K); returns per-candidate arrays (NaN = rejected)."""
+    """Validate candidate speeds (B, K); returns per-candidate arrays (NaN = rejected).
+
+    A candidate is kept if an eigenvalue of A(V) lies on the imaginary axis there
+    (to ``_CANDIDATE_TOL``); with ``refine`` one Newton step on Re(lambda)(V)
+    polishes it (the pencil roots are already accurate to ~1e-11) and the result
+    must then sit on the axis to ``_ACCEPT_TOL``.
+    """
     batch, k = cand.shape
     speed = np.full((batch, k), np.nan)
     freq = np.full((batch, k), np.nan)
@@ -385,25 +382,22 @@ def _classify(poly: PolyMatrix, cand: np.ndarray, hopf: bool, vmin: float, vmax:
     tol_v = 1e-9 * max(1.0, vmax)
     real = np.abs(cand.imag) <= 1e-6 * np.maximum(1.0, np.abs(cand.real))
     inrange = (cand.real > vmin - 1e-6 * max(1.0, vmax)) & (cand.real < vmax * (1 + 1e-6) + 1e-9)
-    ok = np.isfinite(cand) & real & inrange
-    rows, cols = np.nonzero(ok)
-    if not rows.size:
-        return speed, freq, slope
-    sub = poly.take(rows)
+    rows, cols = np.nonzero(np.isfinite(cand) & real & inrange)
     v = cand[rows, cols].real
-    lam = _select(_eig_at(sub, v), hopf)
-    eigs_scale = np.abs(_eig_at(sub, v)).max(axis=-1)
-    first = np.abs(lam.real) / np.maximum(np.abs(lam) if hopf else eigs_scale, 1e-300)
-    keep = first < _CANDIDATE_TOL
-    rows, cols, v = rows[keep], cols[keep], v[keep]
-    if not rows.size:
-        return speed, freq, slope
+    eigs = _eig_at(poly.take(rows), v)
+    lam = _select(eigs, hopf)
+    keep = _residual(eigs, lam, hopf) < _CANDIDATE_TOL
+    rows, cols, v, lam = rows[keep], cols[keep], v[keep], lam[keep]
     sub = poly.take(rows)
-    v, lam, dlam, residual = _refine(sub, v, hopf, steps=3 if refine else 0)
+    dlam = _eigen_derivative(sub, v, lam)
     if refine:
-        keep = residual < _ACCEPT_TOL
+        step = np.divide(lam.real, dlam.real, out=np.zeros_like(v), where=dlam.real != 0)
+        v = v - step
+        eigs = _eig_at(sub, v)
+        lam = _select(eigs, hopf)
+        keep = _residual(eigs, lam, hopf) < _ACCEPT_TOL
     else:
-        keep = residual < _CANDIDATE_TOL
+        keep = np.ones(v.shape, bool)
     keep &= (v > vmin + tol_v) & (v <= vmax + tol_v)
     if hopf:
         keep &= lam.imag > 0

@@ -1,0 +1,134 @@
+"""Benchmark: exact critical-speed engine against a naive grid-and-bisection baseline.
+
+Run:  python benchmarks/critical_speed.py [--batch 10000] [--baseline 20]
+
+Measured in the same run:
+* baseline: eigenvalues on a 0.1 m/s grid from 0 to 200 m/s (one
+  ``numpy.linalg.eigvals`` call per grid speed, as a hand-written script does),
+  then bisection (``scipy.optimize.brentq``, xtol 1e-10) at each sign change of
+  the largest real part; also a stronger baseline that evaluates the whole
+  grid in one batched eigvals call;
+* the exact engine (bialternate pencil), one configuration at a time;
+* the exact engine on a batch of configurations at once.
+Accuracy: every batch result is compared with the roots of the Hurwitz
+determinant polynomial H_4(V) (the "hurwitz" route) and, for a sample, with
+exact rational arithmetic (SymPy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import brentq
+
+from shimmylab import load_source
+from shimmylab.analytic import exact_crossings
+from shimmylab.stability import critical_speeds_batch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from conftest import random_values  # noqa: E402
+
+VMAX = 200.0
+
+
+def baseline_loop(poly) -> float:
+    grid = np.arange(0.0, VMAX + 1e-9, 0.1)
+
+    def growth(v: float) -> float:
+        return np.linalg.eigvals(poly(np.array([v]))[0]).real.max()
+
+    g = np.array([growth(v) for v in grid[1:]])  # V = 0 is marginal (zero eigenvalue)
+    for i in np.nonzero((g[:-1] < 0) & (g[1:] > 0))[0]:
+        return brentq(growth, grid[i + 1], grid[i + 2], xtol=1e-10)
+    return np.nan
+
+
+def baseline_grid(poly) -> float:
+    grid = np.arange(0.1, VMAX + 1e-9, 0.1)
+    g = np.linalg.eigvals(poly(grid[None, :]))[0].real.max(axis=1)
+
+    def growth(v: float) -> float:
+        return np.linalg.eigvals(poly(np.array([v]))[0]).real.max()
+
+    for i in np.nonzero((g[:-1] < 0) & (g[1:] > 0))[0]:
+        return brentq(growth, grid[i], grid[i + 1], xtol=1e-10)
+    return np.nan
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--batch", type=int, default=10000)
+    ap.add_argument("--baseline", type=int, default=20, help="configurations for the baselines")
+    ap.add_argument("--exact", type=int, default=20, help="configurations checked with SymPy")
+    args = ap.parse_args()
+
+    gear = load_source("xiao2025-table1")
+    model, opts = gear.model, gear.options
+    rng = np.random.default_rng(7)
+    values = random_values(rng, gear.values(), args.batch, spread=2.0)
+    model.linear_coefficients(gear.values(), opts)  # compile (SymPy -> numpy) once
+    model.charpoly_speed_coefficients(gear.values(), opts)
+
+    def sub(i: int) -> dict:
+        return {k: v[i] for k, v in values.items()}
+
+    nb = min(args.baseline, args.batch)
+    polys = [model.linear_coefficients(sub(i), opts) for i in range(nb)]
+    t = time.perf_counter()
+    base = [baseline_loop(p) for p in polys]
+    t_loop = (time.perf_counter() - t) / nb
+    t = time.perf_counter()
+    base_grid = [baseline_grid(p) for p in polys]
+    t_grid = (time.perf_counter() - t) / nb
+
+    t = time.perf_counter()
+    single = [critical_speeds_batch(model.linear_coefficients(sub(i), opts), vmin=0, vmax=VMAX)
+              .critical_speed[0] for i in range(nb)]
+    t_single = (time.perf_counter() - t) / nb
+
+    t = time.perf_counter()
+    poly = model.linear_coefficients(values, opts)
+    batch = critical_speeds_batch(poly, vmin=0, vmax=VMAX)
+    crit = batch.critical_speed
+    t_batch = (time.perf_counter() - t) / args.batch
+
+    charpoly = model.charpoly_speed_coefficients(values, opts)
+    ref = critical_speeds_batch(poly, vmin=0, vmax=VMAX, method="hurwitz", charpoly=charpoly,
+                                refine=False)
+    both = np.isfinite(crit) & np.isfinite(ref.critical_speed)
+    same_set = np.array_equal(np.isfinite(crit), np.isfinite(ref.critical_speed))
+    rel = np.abs(crit[both] - ref.critical_speed[both]) / ref.critical_speed[both]
+
+    exact_err = []
+    for i in range(min(args.exact, args.batch)):
+        ex = [c["speed_m_s"] for c in exact_crossings(gear.with_values(
+            **{k: float(v) for k, v in sub(i).items()}), vmin=0, vmax=VMAX)]
+        got = batch.speed[i][np.isfinite(batch.speed[i])]
+        if len(ex) != len(got):
+            exact_err.append(np.inf)
+        elif ex:
+            exact_err.append(float(np.max(np.abs(np.array(ex) - got) / np.array(ex))))
+
+    agree = [abs(a - b) / b for a, b in zip(single, base) if np.isfinite(b) and np.isfinite(a)]
+    print(f"configurations: batch {args.batch}, baselines {nb}")
+    print(f"baseline, grid loop + bisection : {t_loop * 1e3:9.3f} ms per configuration")
+    print(f"baseline, batched grid + bisect : {t_grid * 1e3:9.3f} ms per configuration")
+    print(f"exact engine, one at a time     : {t_single * 1e3:9.3f} ms per configuration")
+    print(f"exact engine, batch             : {t_batch * 1e3:9.4f} ms per configuration")
+    print(f"speed-up of batch over grid loop    : {t_loop / t_batch:8.0f} x (target >= 300)")
+    print(f"speed-up of batch over batched grid : {t_grid / t_batch:8.0f} x")
+    print(f"speed-up of single over grid loop   : {t_loop / t_single:8.0f} x")
+    print(f"configurations with a critical speed: {int(np.isfinite(crit).sum())} of {args.batch}")
+    print(f"batch vs Hurwitz polynomial roots: same configurations {same_set}, "
+          f"max relative difference {rel.max():.2e} (target <= 1e-9)")
+    print(f"batch vs exact rationals ({len(exact_err)} configurations): "
+          f"max relative difference {max(exact_err, default=0):.2e}")
+    print(f"baseline vs exact engine: max relative difference {max(agree, default=0):.2e}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,5 @@
+"""``python -m shimmylab``: the command line."""
+
+from .cli import main
+
+main()

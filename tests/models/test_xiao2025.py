@@ -1,0 +1,111 @@
+"""The seed model: derived quantities, linearisation, invariants."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from shimmylab import load_source
+from shimmylab.models import Xiao2025
+
+
+def test_derived_quantities_closed_form(table1):
+    p = table1.values()
+    q = table1.model.quantities(p)
+    keff = 99000 * (0.3 / 0.5) ** 2
+    assert q["Ks1"] == pytest.approx(130600 + keff, rel=1e-15)
+    assert q["Cs1"] == pytest.approx(0.012 + 0.01 * 0.36, rel=1e-15)
+    assert q["Leff"] == pytest.approx(0.07 + 0.1 * np.tan(0.157), rel=1e-15)
+    assert keff == pytest.approx(35640.0)
+
+
+def test_geometry_route_eqs_7_to_10(table1):
+    e, g = 2.1e11, 8.1e10
+    gear = table1.with_values(E=e, G=g)
+    q = gear.model.quantities(gear.values())
+    d, lg, m, inertia, zeta = 0.1, 0.5, 15.0, 1.0, 0.5
+    ks = 3 * e * (np.pi * d ** 4 / 64) / lg ** 3          # 3 E I_area / L^3, cantilever
+    kt = g * (np.pi * d ** 4 / 32) / lg                  # G J / L
+    assert q["Ks1"] == pytest.approx(ks + 99000 * 0.36, rel=1e-14)
+    assert q["Ktheta"] == pytest.approx(kt, rel=1e-14)
+    assert q["Cs1"] == pytest.approx(2 * zeta * np.sqrt(ks * m) + 0.0036, rel=1e-14)
+    assert q["Ctheta"] == pytest.approx(2 * zeta * np.sqrt(kt * inertia), rel=1e-14)
+
+
+def test_linearisation_matches_finite_differences(table1):
+    model, p = table1.model, table1.values()
+    for tire in ("point", "stretched-string"):
+        opts = {"tire": tire}
+        for speed in (0.0, 37.0, 151.0):
+            a = model.linear_coefficients(p, opts)(np.array([speed]))[0]
+            h = 1e-6
+            jac = np.column_stack([
+                (model.vector_field(h * e, speed, p, opts) -
+                 model.vector_field(-h * e, speed, p, opts)) / (2 * h)
+                for e in np.eye(5)])
+            assert np.allclose(a, jac, rtol=1e-7, atol=1e-6 * np.abs(a).max())
+
+
+def test_state_space_against_hand_assembly(table1):
+    """A(V) rebuilt by hand from eqs. (4)-(6) as a second-order system."""
+    p = table1.values()
+    q = table1.model.quantities(p)
+    speed = 42.0
+    m, inertia, lcg, le, s = q["m"], q["I"], q["Lcg"], q["Leff"], q["sigma"]
+    mass = np.array([[m, m * lcg], [m * lcg, inertia]])
+    # Delta_dot = [0, V, 0, 1, Le] . x ; Fn, Mn linear in x
+    rate = np.array([0, speed, 0, 1, le])
+    fn = q["KDelta"] * np.eye(5)[2] + q["CDelta"] * rate
+    mn = (q["Kphi"] * np.eye(5)[2] + q["Cphi"] * rate) / s
+    f4 = -q["Cs1"] * np.eye(5)[3] - q["Ks1"] * np.eye(5)[0] - fn
+    f5 = -(q["Ctheta"] + q["Csh"]) * np.eye(5)[4] - q["Ktheta"] * np.eye(5)[1] - le * fn - mn
+    acc = np.linalg.solve(mass, np.vstack([f4, f5]))
+    expected = np.vstack([np.eye(5)[3], np.eye(5)[4], rate, acc])
+    a = table1.model.linear_coefficients(p, table1.options)(np.array([speed]))[0]
+    assert np.allclose(a, expected, rtol=1e-12, atol=1e-9)
+
+
+def test_rest_invariant_point_contact(table1):
+    """At V = 0 the point-contact tire conserves Delta - y - Leff*theta (eq. 6)."""
+    p = table1.values()
+    le = table1.model.quantities(p)["Leff"]
+    a0 = table1.model.linear_coefficients(p, table1.options)(np.array([0.0]))[0]
+    c = np.array([-1.0, -le, 1.0, 0.0, 0.0])
+    assert np.allclose(c @ a0, 0.0, atol=1e-9)
+    assert np.min(np.abs(np.linalg.eigvals(a0))) < 1e-9
+
+
+def test_relaxation_decays_tire_deflection_at_rest_invariant(table1):
+    """Stretched string: the Delta row gains -V/sigma on Delta (and nothing else)."""
+    p = table1.values()
+    pt = table1.model.linear_coefficients(p, {"tire": "point"})
+    ss = table1.model.linear_coefficients(p, {"tire": "stretched-string"})
+    diff = ss(np.array([10.0]))[0] - pt(np.array([10.0]))[0]
+    assert diff[2, 2] == pytest.approx(-10.0 / p["sigma"])
+    diff[:, 2] = 0
+    assert np.allclose(diff, 0)
+
+
+def test_batch_equals_single(table1, rng):
+    model = Xiao2025()
+    p = table1.values()
+    csh = np.array([10.0, 100.0, 300.0])
+    batch = model.linear_coefficients({**p, "Csh": csh}, table1.options)
+    for i, c in enumerate(csh):
+        one = model.linear_coefficients({**p, "Csh": c}, table1.options)
+        for k in one.coefficients:
+            assert np.allclose(batch.coefficients[k][i], one.coefficients[k][0])
+
+
+def test_consistency_report_flags_table1(table1):
+    rows = {(r[0], r[3]): r for r in table1.model.consistency(table1.values())}
+    cs = rows[("Cs", "eq. 8: 2 zeta sqrt(Ks m)")]
+    assert cs[2] == pytest.approx(2 * 0.5 * np.sqrt(130600 * 15))
+    nu = next(r for r in rows.values() if r[0] == "nu")
+    assert nu[1] > 0.5  # no isotropic material has Table 1's Ks and Ktheta
+
+
+def test_table2_loads():
+    gear = load_source("xiao2025-table2")
+    q = gear.model.quantities(gear.values())
+    assert q["Ks1"] == gear.values()["Ks"]  # no brace assumed

@@ -1,0 +1,156 @@
+"""The command line: outputs, and bad input handled as one line with status 2."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from shimmylab import critical_speeds, load_source
+from shimmylab.cli import run
+
+
+def cli(capsys, *args):
+    code = run(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_critical_json(capsys):
+    code, out, err = cli(capsys, "critical", "--json", "--vmax", "200")
+    assert code == 0 and err == ""
+    data = json.loads(out)
+    for key in ("model", "speed_range_m_s", "stable_at_vmin", "crossings",
+                "critical_speed_m_s", "critical_frequency_hz"):
+        assert key in data
+    assert data["model"] == "xiao2025"
+    assert data["speed_range_m_s"] == [0.0, 200.0]
+    expected = critical_speeds(load_source(), vmax=200)
+    assert data["critical_speed_m_s"] == pytest.approx(expected.critical_speed_m_s)
+    speeds = [c["speed_m_s"] for c in data["crossings"]]
+    assert speeds == sorted(speeds)
+    assert {c["direction"] for c in data["crossings"]} <= {"destabilizing", "stabilizing"}
+
+
+def test_critical_json_none_and_set(capsys):
+    code, out, _ = cli(capsys, "critical", "--json", "--vmax", "100", "--set", "Csh=100")
+    data = json.loads(out)
+    assert data["critical_speed_m_s"] is None and data["critical_frequency_hz"] is None
+    code, out, _ = cli(capsys, "critical", "xiao2025-table1", "--json", "--set", "K1=0")
+    expected = critical_speeds(load_source(sets=["K1=0"]))
+    assert json.loads(out)["critical_speed_m_s"] == pytest.approx(expected.critical_speed_m_s)
+
+
+def test_hurwitz_method_cli_agrees(capsys):
+    _, a, _ = cli(capsys, "critical", "--json")
+    _, b, _ = cli(capsys, "critical", "--json", "--method", "hurwitz")
+    sa = [c["speed_m_s"] for c in json.loads(a)["crossings"]]
+    sb = [c["speed_m_s"] for c in json.loads(b)["crossings"]]
+    assert sa == pytest.approx(sb, rel=1e-10)
+
+
+def test_analyze_writes_figure(capsys, tmp_path):
+    fig = tmp_path / "a.png"
+    code, out, err = cli(capsys, "analyze", "--plot", str(fig))
+    assert code == 0, err
+    assert "critical shimmy speed: 151.6072 m/s at 12.8182 Hz" in out
+    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_eig_params_formula(capsys):
+    code, out, _ = cli(capsys, "eig", "xiao2025-table1", "--speed", "60", "--json")
+    data = json.loads(out)
+    assert code == 0 and data["stable"] and len(data["modes"]) == 3
+    code, out, _ = cli(capsys, "params", "show", "xiao2025-table2")
+    assert code == 0
+    assert "assumed: no shimmy damper" in out and "Ks1" in out
+    code, out, _ = cli(capsys, "params", "show", "--json")
+    data = json.loads(out)
+    assert data["derived"]["Ks1"]["value"] == pytest.approx(166240.0)
+    assert any(r["name"] == "Cs" for r in data["consistency"])
+    code, out, _ = cli(capsys, "params", "show", "--set", "E=2.1e11", "--set", "G=8.1e10")
+    assert "computed from eqs. (7)-(10)" in out
+    code, out, _ = cli(capsys, "formula")
+    assert code == 0 and "H_4" in out and "hopf crossing at V = 151.607189" in out
+    code, out, _ = cli(capsys, "formula", "--latex")
+    assert code == 0 and out.startswith("% shimmylab formula")
+
+
+def test_sweep_cli(capsys, tmp_path):
+    path = tmp_path / "s.csv"
+    code, out, err = cli(capsys, "sweep", "--grid", "Csh=50:150:3", "--out", str(path))
+    assert code == 0, err
+    rows = list(csv.DictReader(path.open()))
+    assert [float(r["Csh"]) for r in rows] == [50.0, 100.0, 150.0]
+    expected = critical_speeds(load_source(sets=["Csh=100"]))
+    assert float(rows[1]["critical_speed_m_s"]) == pytest.approx(expected.critical_speed_m_s)
+
+
+BAD = [
+    (["critical", "--set", "Kss=1"], "Kss"),
+    (["critical", "--set", "m=abc"], "--set m"),
+    (["critical", "--set", "m=nan"], "--set m"),
+    (["critical", "--set", "m=inf"], "--set m"),
+    (["critical", "--set", "m=0"], "'m'"),
+    (["critical", "--set", "I=-1"], "'I'"),
+    (["critical", "--set", "sigma=0"], "'sigma'"),
+    (["critical", "--set", "KDelta=0"], "'KDelta'"),
+    (["critical", "--vmin", "50", "--vmax", "50"], "vmin"),
+    (["critical", "--vmin", "-1"], "--vmin"),
+    (["critical", "--vmax", "abc"], "vmax"),
+    (["eig", "--speed", "-3"], "--speed"),
+    (["critical", "nosuchpreset"], "nosuchpreset"),
+    (["critical", "missing.toml"], "missing.toml"),
+    (["critical", "--tire", "square"], "tire"),
+    (["critical", "--method", "guess"], "--method"),
+    (["sweep", "--grid", "Cshh=1:2:3", "--out", "OUT.csv"], "Cshh"),
+    (["sweep", "--grid", "Csh=1:2:0", "--out", "OUT.csv"], "COUNT"),
+    (["sweep", "--grid", "m=-1:2:3", "--out", "OUT.csv"], "'m'"),
+    (["sweep", "--grid", "Csh=1:2:3", "--out", "OUT.txt"], "--out"),
+    (["sweep", "--grid", "Csh=1:2:3", "--vmin", "9", "--vmax", "1", "--out", "OUT.csv"], "vmin"),
+    (["analyze", "--set", "m=-1", "--plot", "OUT.png"], "'m'"),
+    (["analyze", "--plot", "OUT.pdf"], "--plot"),
+    (["critical", "--nonsense"], "nonsense"),
+]
+
+
+@pytest.mark.parametrize("args, fragment", BAD)
+def test_bad_input_in_process(capsys, tmp_path, args, fragment):
+    args = [a.replace("OUT", str(tmp_path / "out")) for a in args]
+    code, out, err = cli(capsys, *args)
+    assert code == 2
+    assert out == ""
+    assert err.startswith("error: ") and err.count("\n") == 1
+    assert fragment in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_bad_files_in_process(capsys, tmp_path):
+    cases = {"bad.toml": "model = [", "unknown.toml": 'model = "nope"\n[parameters]\n',
+             "missing.toml": 'model = "xiao2025"\n[parameters]\nm = 1.0\n'}
+    for name, text in cases.items():
+        (tmp_path / name).write_text(text)
+        code, out, err = cli(capsys, "critical", str(tmp_path / name))
+        assert code == 2 and out == "" and err.count("\n") == 1 and name in err
+    unreadable = tmp_path / "dir.toml"
+    unreadable.mkdir()
+    code, out, err = cli(capsys, "critical", str(unreadable))
+    assert code == 2 and "dir.toml" in err and err.count("\n") == 1
+
+
+def test_bad_input_real_process(tmp_path):
+    """The installed console script: exit status 2, one line, no traceback."""
+    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+    out = tmp_path / "x.csv"
+    proc = subprocess.run([sys.executable, "-m", "shimmylab", "sweep", "--grid", "Q=1:2:3",
+                           "--out", str(out)], capture_output=True, text=True, env=env,
+                          cwd=tmp_path)
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    assert proc.stderr.startswith("error: ") and proc.stderr.count("\n") == 1
+    assert "Traceback" not in proc.stderr
+    assert not out.exists()
