@@ -96,7 +96,9 @@ def main() -> None:
         v, f, st = crit(gear)
         print(f"| {label} | {fmt(v)} | {fmt(f)} | {'yes' if st else 'no'} |")
     for name in ("Lcg", "L", "Kphi", "Cphi"):
-        v, f, st = crit(g.with_values(**{name: -g.values()[name]}))
+        # negative Kphi, Cphi fail validation (non-physical); build them unchecked
+        flipped = g.parameters.model_construct(**{**g.values(), name: -g.values()[name]})
+        v, f, st = crit(Gear(g.model, flipped, g.options, g.source))
         print(f"| sign of {name} (parameter) | {fmt(v)} | {fmt(f)} | {'yes' if st else 'no'} |")
 
     print(f"\n## One Table 1 value changed so that the critical speed is {TARGET:g} m/s\n")
