@@ -113,7 +113,8 @@ def main() -> None:
         elif ex:
             exact_err.append(float(np.max(np.abs(np.array(ex) - got) / np.array(ex))))
 
-    agree = [abs(a - b) / b for a, b in zip(single, base) if np.isfinite(b) and np.isfinite(a)]
+    agree = [abs(a - b) / b for a, b in zip(single + base_grid, base + base, strict=True)
+             if np.isfinite(b) and np.isfinite(a)]
     print(f"configurations: batch {args.batch}, baselines {nb}")
     print(f"baseline, grid loop + bisection : {t_loop * 1e3:9.3f} ms per configuration")
     print(f"baseline, batched grid + bisect : {t_grid * 1e3:9.3f} ms per configuration")
@@ -127,7 +128,7 @@ def main() -> None:
           f"max relative difference {rel.max():.2e} (target <= 1e-9)")
     print(f"batch vs exact rationals ({len(exact_err)} configurations): "
           f"max relative difference {max(exact_err, default=0):.2e}")
-    print(f"baseline vs exact engine: max relative difference {max(agree, default=0):.2e}")
+    print(f"baselines vs exact engine: max relative difference {max(agree, default=0):.2e}")
 
 
 if __name__ == "__main__":

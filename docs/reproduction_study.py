@@ -110,7 +110,7 @@ def main() -> None:
             continue
         factors = np.geomspace(1e-2, 1e2, 161)
 
-        def c_of(fac: float) -> float:
+        def c_of(fac: float, name: str = name, value: float = value) -> float:
             try:
                 v, _f, st = crit(g.with_values(**{name: value * fac}))
             except Exception:
@@ -118,7 +118,7 @@ def main() -> None:
             return (v if v is not None and st else np.nan) - TARGET
 
         prev = c_of(factors[0])
-        for fa, fb in zip(factors[:-1], factors[1:]):
+        for fa, fb in zip(factors[:-1], factors[1:], strict=True):
             cur = c_of(fb)
             if np.isfinite(prev) and np.isfinite(cur) and np.sign(prev) != np.sign(cur):
                 root = brentq(c_of, fa, fb, xtol=1e-12)

@@ -7,8 +7,12 @@ import pytest
 import sympy as sp
 
 from shimmylab import critical_speeds
-from shimmylab.analytic import (exact_crossings, formula_text, hurwitz_speed_polynomial,
-                                routh_hurwitz)
+from shimmylab.analytic import (
+    exact_crossings,
+    formula_text,
+    hurwitz_speed_polynomial,
+    routh_hurwitz,
+)
 
 
 @pytest.mark.parametrize("tire", ["point", "stretched-string"])
@@ -35,7 +39,7 @@ def test_orlando_formula_hurwitz_is_product_of_pair_sums(rng):
     roots = rng.normal(size=5) + 1j * rng.normal(size=5)
     roots = np.concatenate([roots[:2], roots[:2].conj(), [roots[4].real]])
     coeffs = 2.5 * np.real(np.poly(roots))
-    value = complex(hdet.subs(dict(zip(a, coeffs))))
+    value = complex(hdet.subs(dict(zip(a, coeffs, strict=True))))
     pair = np.prod([roots[i] + roots[j] for i in range(5) for j in range(i + 1, 5)])
     assert value == pytest.approx((-1) ** 10 * 2.5 ** 4 * pair, rel=1e-9)
 

@@ -23,7 +23,7 @@ an independent check of the numerical engine in :mod:`shimmylab.stability`.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import sympy as sp
 
@@ -34,7 +34,7 @@ __all__ = ["RouthHurwitz", "routh_hurwitz", "exact_crossings", "formula_text",
            "hurwitz_speed_polynomial"]
 
 
-@lru_cache(maxsize=None)
+@cache
 def _generic(n: int):
     """Generic Hurwitz determinant H_{n-1} and omega^2 in symbols a0..an."""
     a = sp.symbols(f"a0:{n + 1}")

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 import sys
-from typing import Annotated, Optional
+from typing import Annotated
 
 import numpy as np
 import typer
@@ -25,11 +25,11 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_
 params_app = typer.Typer(no_args_is_help=True, help="Inspect parameter sets.")
 app.add_typer(params_app, name="params")
 
-SourceArg = Annotated[Optional[str], typer.Argument(
+SourceArg = Annotated[str | None, typer.Argument(
     help=f"Preset name or TOML file (default {DEFAULT_SOURCE}).", show_default=False)]
-SetOpt = Annotated[Optional[list[str]], typer.Option(
+SetOpt = Annotated[list[str] | None, typer.Option(
     "--set", help="Override a parameter, NAME=VALUE (SI units); repeatable.")]
-TireOpt = Annotated[Optional[str], typer.Option(
+TireOpt = Annotated[str | None, typer.Option(
     "--tire", help="Tire law: point (eq. 6 as printed) or stretched-string (relaxation).")]
 VminOpt = Annotated[float, typer.Option("--vmin", help="Lowest speed [m/s].")]
 VmaxOpt = Annotated[float, typer.Option("--vmax", help="Highest speed [m/s].")]
@@ -42,10 +42,6 @@ def _console() -> Console:
 
 def _gear(source: str | None, sets: list[str] | None, tire: str | None) -> Gear:
     return load_source(source, sets=sets or [], options={"tire": tire} if tire else None)
-
-
-def _fmt(x: float | None, spec: str = ".4f") -> str:
-    return "-" if x is None else format(x, spec)
 
 
 def _crossing_table(result) -> Table:
@@ -80,7 +76,8 @@ def _summary(console: Console, gear: Gear, result) -> None:
 def analyze(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = None,
             vmin: VminOpt = 0.0, vmax: VmaxOpt = 200.0,
             plot: Annotated[str, typer.Option(
-                "--plot", help="PNG figure of eigenvalues against speed.")] = "shimmylab-analyze.png",
+                "--plot", help="PNG figure of eigenvalues against speed.")
+            ] = "shimmylab-analyze.png",
             no_plot: Annotated[bool, typer.Option("--no-plot", help="Skip the figure.")] = False,
             ) -> None:
     """The main job: critical shimmy speeds and frequencies, with a figure."""
@@ -226,9 +223,9 @@ def formula(source: SourceArg = None, tire: TireOpt = None, set_: SetOpt = None,
 
 @app.command("sweep")
 def sweep_cmd(source: SourceArg = None,
-              grid: Annotated[Optional[list[str]], typer.Option(
+              grid: Annotated[list[str] | None, typer.Option(
                   "--grid", help="NAME=START:STOP:COUNT; repeatable (Cartesian product).")] = None,
-              out: Annotated[Optional[str], typer.Option("--out", help="Output file (.csv).")] = None,
+              out: Annotated[str | None, typer.Option("--out", help="Output file (.csv).")] = None,
               set_: SetOpt = None, tire: TireOpt = None,
               vmin: VminOpt = 0.0, vmax: VmaxOpt = 200.0) -> None:
     """Critical speed and frequency at every point of a parameter grid."""

@@ -60,7 +60,8 @@ def eigenvalue_speed_figure(gear: Gear, result: CriticalSpeedResult, path: str, 
     ax2.set_ylabel("frequency Im/(2 pi) [Hz]")
     ax2.set_xlabel("forward speed V [m/s]")
     crit = result.critical_speed_m_s
-    title = f"{gear.title or gear.source} ({gear.model.name}, tire: {gear.options.get('tire', '-')})"
+    tire = gear.options.get("tire", "-")
+    title = f"{gear.title or gear.source} ({gear.model.name}, tire: {tire})"
     sub = (f"critical shimmy speed {crit:.2f} m/s at {result.critical_frequency_hz:.2f} Hz"
            if crit is not None else f"no destabilizing crossing in [{vmin:g}, {vmax:g}] m/s")
     ax1.set_title(f"{title}\n{sub}", fontsize=9)

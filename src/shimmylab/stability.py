@@ -379,7 +379,8 @@ def _classify(poly: PolyMatrix, cand: np.ndarray, hopf: bool, vmin: float, vmax:
     speed = np.full((batch, k), np.nan)
     freq = np.full((batch, k), np.nan)
     slope = np.full((batch, k), np.nan)
-    tol_v = 1e-9 * max(1.0, vmax)
+    # a root at vmin itself (V = 0 for the point-contact tire) is the range's edge
+    tol_v = min(1e-9 * max(1.0, vmax), 1e-3 * (vmax - vmin))
     real = np.abs(cand.imag) <= 1e-6 * np.maximum(1.0, np.abs(cand.real))
     inrange = (cand.real > vmin - 1e-6 * max(1.0, vmax)) & (cand.real < vmax * (1 + 1e-6) + 1e-9)
     rows, cols = np.nonzero(np.isfinite(cand) & real & inrange)

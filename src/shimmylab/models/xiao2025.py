@@ -58,8 +58,9 @@ class Xiao2025Parameters(ParameterSet):
     d: float = param("m", "Strut diameter", gt=0)
     L: float = param("m", "Stability margin (mechanical trail)")
     Lcg: float = param("m", "Distance from the wheel-strut centre of mass to the strut axis")
-    I: float = param("kg m^2", "Moment of inertia of wheel-strut assembly about the strut axis",
-                     gt=0)
+    I: float = param(  # noqa: E741 - the paper's symbol
+        "kg m^2", "Moment of inertia of wheel-strut assembly about the strut axis",
+        gt=0)
     Ks: float = param("N/m", "Lateral bending stiffness of the strut", ge=0)
     Cs: float = param("N s/m", "Lateral bending damping of the strut", ge=0)
     Ktheta: float = param("N m/rad", "Torsional stiffness of the strut", ge=0)
