@@ -29,7 +29,6 @@ the stability just above ``vmin``.
 
 from __future__ import annotations
 
-import itertools
 import json
 import math
 from collections.abc import Mapping
@@ -54,7 +53,7 @@ __all__ = [
     "check_speed_range",
 ]
 
-Method = Literal["bialternate", "hurwitz"]
+Method = Literal["bialternate", "hurwitz", "general"]
 
 # relative tolerance on |Re(lambda)| / |lambda| for a candidate root to be kept
 _CANDIDATE_TOL = 1e-4
@@ -408,56 +407,168 @@ def _classify(poly: PolyMatrix, cand: np.ndarray, hopf: bool, vmin: float, vmax:
     return speed, freq, slope
 
 
+def _hurwitz_matrix(a: np.ndarray) -> np.ndarray:
+    """Leading (n-1) x (n-1) Hurwitz matrices from coefficients a (..., n+1)."""
+    n = a.shape[-1] - 1
+    out = np.zeros((*a.shape[:-1], n - 1, n - 1))
+    for i in range(n - 1):
+        for j in range(n - 1):
+            k = 2 * (j + 1) - (i + 1)
+            if 0 <= k <= n:
+                out[..., i, j] = a[..., k]
+    return out
+
+
 def _hurwitz_candidates(charpoly: np.ndarray, vmin: float, vmax: float):
     """Real-root candidates of H_{n-1}(V) and a_n(V) from charpoly coefficients.
 
-    ``charpoly[b, k, j]`` is the coefficient of ``lambda**(n-k) V**j``.
+    ``charpoly[b, k, j]`` is the coefficient of ``lambda**(n-k) V**j``, so
+    ``H_{n-1}(V)`` is a polynomial of degree at most ``(n-1) * D``. It is
+    evaluated stably (an LU determinant of the Hurwitz matrix) at Chebyshev
+    points of panels that double in V, interpolated there exactly (a polynomial
+    of known degree), and its roots found per panel from the colleague matrix.
+    Expanding H in the monomial basis instead loses most digits for n = 7.
     """
-    batch, rows, degree = charpoly.shape[0], charpoly.shape[1], charpoly.shape[2] - 1
-    n = rows - 1
-
-    def coef(k: int) -> np.ndarray | None:
-        return charpoly[:, k, :] if 0 <= k <= n else None
-
-    def mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        out = np.zeros((batch, a.shape[1] + b.shape[1] - 1))
-        for i in range(a.shape[1]):
-            out[:, i:i + b.shape[1]] += a[:, i:i + 1] * b
-        return out
-
-    size = n - 1
-    entries = [[coef(2 * (j + 1) - (i + 1)) for j in range(size)] for i in range(size)]
-    total = np.zeros((batch, size * degree + 1))
-    for perm in itertools.permutations(range(size)):
-        terms = [entries[i][perm[i]] for i in range(size)]
-        if any(t is None for t in terms):
-            continue
-        inversions = sum(1 for i in range(size) for j in range(i + 1, size) if perm[i] > perm[j])
-        prod = terms[0]
-        for t in terms[1:]:
-            prod = mul(prod, t)
-        total[:, :prod.shape[1]] += (-1) ** inversions * prod
-    return _poly_roots(total, vmax), _poly_roots(charpoly[:, n, :], vmax)
+    batch, rows, width = charpoly.shape
+    n, degree = rows - 1, (rows - 2) * (width - 1)
+    lo = vmin if vmin > 0 else vmax / 1024
+    edges = np.geomspace(lo, vmax, max(1, math.ceil(math.log2(vmax / lo))) + 1)
+    if vmin == 0:
+        edges = np.concatenate([[0.0], edges])
+    m = 2 * degree + 1
+    x = np.cos(np.pi * (np.arange(m) + 0.5) / m)
+    fit = np.linalg.pinv(np.polynomial.chebyshev.chebvander(x, degree))  # (degree+1, m)
+    found = []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        speeds = a + (x + 1) * (b - a) / 2
+        coeffs = np.einsum("bkj,mj->bmk", charpoly, speeds[:, None] ** np.arange(width))
+        h = np.linalg.det(_hurwitz_matrix(coeffs))                    # (B, m)
+        cheb = h @ fit.T                                              # (B, degree+1)
+        roots = _series_roots(cheb, chebyshev=True)
+        inside = np.abs(roots.real) <= 1 + 1e-9
+        found.append(np.where(inside, a + (roots + 1) * (b - a) / 2, np.nan))
+    return np.concatenate(found, axis=1), _poly_roots(charpoly[:, n, :], vmax)
 
 
-def _poly_roots(coeffs: np.ndarray, vscale: float) -> np.ndarray:
-    """Roots of a batch of polynomials (ascending coefficients), NaN-padded."""
+def _series_roots(coeffs: np.ndarray, *, chebyshev: bool = False) -> np.ndarray:
+    """Roots of a batch of polynomials (ascending coefficients), NaN-padded.
+
+    Power basis: companion matrix; Chebyshev basis: colleague matrix (as
+    ``numpy.polynomial.chebyshev.chebcompanion``), batched. Leading
+    coefficients below 1e-13 of the largest are treated as zero.
+    """
     batch, m = coeffs.shape
-    scaled = coeffs * vscale ** np.arange(m)  # in u = V / vscale, so magnitudes compare
     out = np.full((batch, max(m - 1, 0)), np.nan + 0j)
-    mag = np.abs(scaled).max(axis=1, keepdims=True)
-    nonzero = np.abs(scaled) > 1e-13 * np.where(mag > 0, mag, 1)
+    mag = np.abs(coeffs).max(axis=1, keepdims=True)
+    nonzero = np.abs(coeffs) > 1e-13 * np.where(mag > 0, mag, 1)
     deg = np.where(nonzero.any(axis=1), m - 1 - np.argmax(nonzero[:, ::-1], axis=1), 0)
     for d in np.unique(deg):
         if d < 1:
             continue
         idx = np.nonzero(deg == d)[0]
-        c = scaled[idx, :d + 1]
+        c = coeffs[idx, :d + 1]
         comp = np.zeros((idx.size, d, d))
-        comp[:, 0, :] = -c[:, d - 1::-1] / c[:, d:d + 1]
-        comp[:, np.arange(1, d), np.arange(d - 1)] = 1.0
-        out[idx, :d] = np.linalg.eigvals(comp) * vscale
+        if not chebyshev:
+            comp[:, 0, :] = -c[:, d - 1::-1] / c[:, d:d + 1]
+            comp[:, np.arange(1, d), np.arange(d - 1)] = 1.0
+        elif d == 1:
+            comp[:, 0, 0] = -c[:, 0] / c[:, 1]
+        else:
+            scl = np.array([1.0] + [math.sqrt(0.5)] * (d - 1))
+            off = np.full(d - 1, 0.5)
+            off[0] = math.sqrt(0.5)
+            comp[:, np.arange(d - 1), np.arange(1, d)] = off
+            comp[:, np.arange(1, d), np.arange(d - 1)] = off
+            comp[:, :, -1] -= (c[:, :-1] / c[:, -1:]) * (scl / scl[-1]) * 0.5
+        out[idx, :d] = np.linalg.eigvals(comp)
     return out
+
+
+def _poly_roots(coeffs: np.ndarray, vscale: float) -> np.ndarray:
+    """Roots of polynomials in V (ascending coefficients), computed in V / vscale."""
+    return _series_roots(coeffs * vscale ** np.arange(coeffs.shape[1])) * vscale
+
+
+def _track(prev: np.ndarray, cur: np.ndarray) -> np.ndarray:
+    """Reorder ``cur`` so that ``cur[i]`` continues ``prev[i]`` (nearest assignment)."""
+    from scipy.optimize import linear_sum_assignment
+
+    _, cols = linear_sum_assignment(np.abs(prev[:, None] - cur[None, :]))
+    return cur[cols]
+
+
+def _general_crossings(afunc, vmin: float, vmax: float, *, xtol: float = 1e-10):
+    """Crossings of one system from evaluations of A(V) alone.
+
+    Every eigenvalue is followed across the range; an interval is split while
+    any eigenvalue moves by more than half its distance to the imaginary axis
+    (a crossing and return could hide there) or by more than a quarter of its
+    distance to the nearest other eigenvalue (the tracking could be wrong),
+    down to a width of 1e-7 of the range. Sign changes of Re(lambda) are then
+    refined by Brent's method to ``xtol`` in V.
+    """
+    from scipy.optimize import brentq
+
+    def eig(v: float) -> np.ndarray:
+        return np.linalg.eigvals(afunc(v))
+
+    span = vmax - vmin
+    start = vmin + 1e-9 * span
+    grid = list(np.linspace(start, vmax, 33))
+    eigs = {v: eig(v) for v in grid}
+    for v0, v1 in zip(grid[:-1], grid[1:], strict=True):
+        eigs[v1] = _track(eigs[v0], eigs[v1])
+    stack = list(zip(grid[:-1], grid[1:], strict=True))
+    intervals = []
+    while stack:
+        a, b = stack.pop()
+        la, lb = eigs[a], eigs[b]
+        move = np.abs(lb - la)
+        gap = np.array([np.min(np.abs(np.delete(la, i) - la[i])) if la.size > 1 else np.inf
+                        for i in range(la.size)])
+        axis = np.minimum(np.abs(la.real), np.abs(lb.real))
+        same_sign = np.sign(la.real) == np.sign(lb.real)
+        risky = (move > 0.25 * gap) | (same_sign & (move > 0.5 * axis))
+        if risky.any() and b - a > 1e-7 * span:
+            mid = 0.5 * (a + b)
+            eigs[mid] = _track(la, eig(mid))
+            eigs[b] = _track(eigs[mid], lb)
+            stack += [(a, mid), (mid, b)]
+        else:
+            intervals.append((a, b))
+    out = []
+    for a, b in sorted(intervals):
+        la, lb = eigs[a], eigs[b]
+        for i in np.nonzero((np.sign(la.real) != np.sign(lb.real)) & (la.imag >= 0))[0]:
+            guide = la[i]
+
+            def re(v: float, guide=guide, a=a, b=b, la=la, lb=lb, i=i) -> float:
+                w = (v - a) / (b - a)
+                target = (1 - w) * la[i] + w * lb[i]
+                cand = eig(v)
+                return float(cand[np.argmin(np.abs(cand - target))].real)
+
+            v = brentq(re, a, b, xtol=xtol, rtol=4 * np.finfo(float).eps)
+            cand = eig(v)
+            lam = cand[np.argmin(np.abs(cand.real) + 1e-3 * np.abs(cand - guide))]
+            hopf = abs(lam.imag) > 1e-9 * max(1.0, np.abs(cand).max())
+            if hopf and lam.imag < 0:
+                continue
+            out.append((v, abs(lam.imag) / (2 * np.pi), (lb[i].real - la[i].real) / (b - a),
+                        hopf))
+    return out
+
+
+def _general_batch(poly, vmin: float, vmax: float):
+    rows = [_general_crossings(lambda v, i=i: poly.take(np.array([i]))(np.array([v]))[0],
+                               vmin, vmax) for i in range(poly.batch)]
+    width = max((len(r) for r in rows), default=0)
+    speed, freq, slope = (np.full((poly.batch, width), np.nan) for _ in range(3))
+    hopf = np.zeros((poly.batch, width), bool)
+    for i, r in enumerate(rows):
+        for k, (v, f, d, h) in enumerate(r):
+            speed[i, k], freq[i, k], slope[i, k], hopf[i, k] = v, f, d, h
+    return speed, freq, slope, hopf
 
 
 # --------------------------------------------------------------------------- engine
@@ -472,8 +583,11 @@ def critical_speeds_batch(poly: PolyMatrix, *, vmin: float = 0.0, vmax: float = 
         Batch of linearisations ``A(V)``.
     vmin, vmax : float
         Speed range [m/s], ``0 <= vmin < vmax``.
-    method : {"bialternate", "hurwitz"}
-        Route to the candidate speeds (see module docstring).
+    method : {"bialternate", "hurwitz", "general"}
+        Route to the crossing speeds (see module docstring). ``"general"``
+        uses only evaluations of A(V) (adaptive bracketing of every
+        eigenvalue, then Brent refinement to 1e-10 m/s), for models whose
+        linearisation is not polynomial in V; it is slower.
     charpoly : ndarray, optional
         Characteristic-polynomial coefficients, needed for ``method="hurwitz"``
         (:meth:`Model.charpoly_speed_coefficients`).
@@ -487,22 +601,25 @@ def critical_speeds_batch(poly: PolyMatrix, *, vmin: float = 0.0, vmax: float = 
     CriticalBatch
     """
     check_speed_range(vmin, vmax)
-    if method == "bialternate":
-        hopf_c = _pencil_roots({k: bialternate(a) for k, a in poly.coefficients.items()},
-                               vmin, vmax)
-        real_c = _pencil_roots(poly.coefficients, vmin, vmax)
-    elif method == "hurwitz":
-        if charpoly is None:
-            raise ValueError("method='hurwitz' needs the charpoly coefficients")
-        hopf_c, real_c = _hurwitz_candidates(charpoly, vmin, vmax)
+    if method == "general":
+        speed, freq, slope, hopf = _general_batch(poly, vmin, vmax)
     else:
-        raise ValueError(f"unknown method {method!r}")
-    parts = [(*_classify(poly, hopf_c, True, vmin, vmax, refine), True),
-             (*_classify(poly, real_c, False, vmin, vmax, refine), False)]
-    speed = np.concatenate([p[0] for p in parts], axis=1)
-    freq = np.concatenate([p[1] for p in parts], axis=1)
-    slope = np.concatenate([p[2] for p in parts], axis=1)
-    hopf = np.concatenate([np.full(p[0].shape, p[3]) for p in parts], axis=1)
+        if method == "bialternate":
+            hopf_c = _pencil_roots({k: bialternate(a) for k, a in poly.coefficients.items()},
+                                   vmin, vmax)
+            real_c = _pencil_roots(poly.coefficients, vmin, vmax)
+        elif method == "hurwitz":
+            if charpoly is None:
+                raise ValueError("method='hurwitz' needs the charpoly coefficients")
+            hopf_c, real_c = _hurwitz_candidates(charpoly, vmin, vmax)
+        else:
+            raise ValueError(f"unknown method {method!r}")
+        parts = [(*_classify(poly, hopf_c, True, vmin, vmax, refine), True),
+                 (*_classify(poly, real_c, False, vmin, vmax, refine), False)]
+        speed = np.concatenate([p[0] for p in parts], axis=1)
+        freq = np.concatenate([p[1] for p in parts], axis=1)
+        slope = np.concatenate([p[2] for p in parts], axis=1)
+        hopf = np.concatenate([np.full(p[0].shape, p[3]) for p in parts], axis=1)
     speed, freq, slope, hopf = _dedupe(speed, freq, slope, hopf, vmax)
     width = int(np.max(np.sum(np.isfinite(speed), axis=1), initial=0))
     speed, freq, slope, hopf = (x[:, :width] for x in (speed, freq, slope, hopf))

@@ -4,13 +4,17 @@ from __future__ import annotations
 
 from ..errors import InputError, suggest
 from .base import Model, PolyMatrix, SymbolicSystem
+from .somieski import Somieski1997, SomieskiParameters
+from .thota import Thota, Thota5Parameters, Thota7Parameters
 from .xiao2025 import Xiao2025, Xiao2025Parameters
 
 __all__ = ["Model", "PolyMatrix", "SymbolicSystem", "Xiao2025", "Xiao2025Parameters",
-           "MODELS", "get_model"]
+           "Somieski1997", "SomieskiParameters", "Thota", "Thota5Parameters",
+           "Thota7Parameters", "MODELS", "get_model"]
 
 #: model name -> model instance
-MODELS: dict[str, Model] = {m.name: m for m in (Xiao2025(),)}
+MODELS: dict[str, Model] = {m.name: m for m in (
+    Xiao2025(), Somieski1997(), Thota(longitudinal=False), Thota(longitudinal=True))}
 
 
 def get_model(name: str, *, where: str = "model") -> Model:

@@ -32,6 +32,7 @@ from typing import Any, ClassVar
 import numpy as np
 import sympy as sp
 
+from ..errors import InputError
 from ..parameters import ParameterSet
 
 __all__ = ["Model", "SymbolicSystem", "PolyMatrix"]
@@ -54,6 +55,9 @@ class SymbolicSystem:
         Mass matrix E (n x n), independent of the states and of V.
     force : sympy.Matrix
         Right-hand side F (n x 1).
+    equilibrium : tuple of str
+        States whose equilibrium value may be nonzero (found by Newton's method
+        on ``F = 0``); every other state is zero at the equilibrium.
     """
 
     states: tuple[sp.Symbol, ...]
@@ -61,12 +65,24 @@ class SymbolicSystem:
     quantities: tuple[sp.Symbol, ...]
     mass: sp.Matrix
     force: sp.Matrix
+    equilibrium: tuple[str, ...] = ()
+
+    @cached_property
+    def equilibrium_symbols(self) -> tuple[sp.Symbol, ...]:
+        """Symbols ``<state>_eq`` standing for the nonzero equilibrium values."""
+        return tuple(sp.Symbol(f"{name}_eq", real=True) for name in self.equilibrium)
+
+    @cached_property
+    def jacobian_full(self) -> sp.Matrix:
+        """dF/dx as a function of the states."""
+        return self.force.jacobian(self.states)
 
     @cached_property
     def jacobian(self) -> sp.Matrix:
-        """dF/dx at the equilibrium x = 0."""
-        at_zero = dict.fromkeys(self.states, 0)
-        return self.force.jacobian(self.states).subs(at_zero)
+        """dF/dx at the equilibrium (zero, or ``<state>_eq`` for listed states)."""
+        eq = dict(zip(self.equilibrium, self.equilibrium_symbols, strict=True))
+        at = {s: eq.get(s.name, 0) for s in self.states}
+        return self.jacobian_full.subs(at)
 
     def speed_powers(self, expr: sp.Matrix) -> dict[int, sp.Matrix]:
         """Split a matrix into ``sum_k V**k M_k`` (k may be negative)."""
@@ -191,8 +207,54 @@ class Model(ABC):
     def _quantity_values(self, params: Mapping[str, Any], system: SymbolicSystem):
         q = self.quantities(params)
         values = [np.asarray(q[s.name], dtype=float) for s in system.quantities]
-        shape = np.broadcast_shapes(*(v.shape for v in values))
-        return values, shape
+        shape = np.broadcast_shapes(*(v.shape for v in values)) or (1,)
+        return [np.broadcast_to(v, shape).reshape(-1) for v in values], int(np.prod(shape))
+
+    def _compiled_equilibrium(self, options: Mapping[str, str]):
+        key = ("equilibrium", tuple(sorted(options.items())))
+        cache = self._cache()
+        if key not in cache:
+            system = self._system(options)
+            args = [*system.states, system.speed, *system.quantities]
+            cache[key] = (_lambdify_entries(args, list(system.force)),
+                          _lambdify_entries(args, list(system.jacobian_full)))
+        return cache[key]
+
+    def equilibrium(self, params: Mapping[str, Any], options: Mapping[str, str], *,
+                    speed: float = 1.0) -> np.ndarray:
+        """The equilibrium state of each parameter set, shape (B, n).
+
+        Zero except for the states listed in ``SymbolicSystem.equilibrium``,
+        which Newton's method finds from ``F(x) = 0`` (vectorised over the
+        batch). The reference models' equilibria do not depend on the speed;
+        ``speed`` is only where F is evaluated (V = 0 may be singular).
+
+        Raises
+        ------
+        InputError
+            If Newton's method does not converge for some parameter set.
+        """
+        system = self._system(options)
+        values, batch = self._quantity_values(params, system)
+        n = len(system.states)
+        x = np.zeros((batch, n))
+        if not system.equilibrium:
+            return x
+        force, jac = self._compiled_equilibrium(options)
+        v = np.full(batch, float(speed))
+        for _ in range(50):
+            args = [*x.T, v, *values]
+            f = force(args, (batch,))
+            step = np.linalg.solve(jac(args, (batch,)).reshape(batch, n, n), f[..., None])[..., 0]
+            x = x - step
+            if np.all(np.abs(step) <= 1e-14 * (1 + np.abs(x))):
+                break
+        residual = np.abs(force([*x.T, v, *values], (batch,))).max(axis=1)
+        scale = 1 + np.abs(jac([*x.T, v, *values], (batch,))).max(axis=1) * (1 + np.abs(x).max(1))
+        if not np.all(np.isfinite(x)) or np.any(residual > 1e-9 * scale):
+            raise InputError(f"model {self.name}: no equilibrium found (Newton's method did"
+                             " not converge); check the parameters")
+        return x
 
     def _compiled_linear(self, options: Mapping[str, str]):
         key = ("linear", tuple(sorted(options.items())))
@@ -200,12 +262,18 @@ class Model(ABC):
         if key not in cache:
             system = self._system(options)
             parts = system.speed_powers(system.jacobian)
-            n = len(system.states)
-            syms = list(system.quantities)
-            mass = _lambdify_entries(syms, list(system.mass))
+            syms = [*system.quantities, *system.equilibrium_symbols]
+            mass = _lambdify_entries(list(system.quantities), list(system.mass))
             funcs = {k: _lambdify_entries(syms, list(m)) for k, m in parts.items()}
-            cache[key] = (n, mass, funcs)
+            cache[key] = (len(system.states), mass, funcs)
         return cache[key]
+
+    def _equilibrium_values(self, params, options, system) -> list[np.ndarray]:
+        if not system.equilibrium:
+            return []
+        x = self.equilibrium(params, options)
+        names = [s.name for s in system.states]
+        return [x[:, names.index(name)] for name in system.equilibrium]
 
     def linear_coefficients(self, params: Mapping[str, Any],
                             options: Mapping[str, str]) -> PolyMatrix:
@@ -224,12 +292,11 @@ class Model(ABC):
             Batch of B matrix polynomials (B = 1 for scalar parameters).
         """
         n, mass, funcs = self._compiled_linear(options)
-        values, shape = self._quantity_values(params, self._system(options))
-        shape = shape or (1,)
-        values = [np.broadcast_to(v, shape).reshape(-1) for v in values]
-        flat = (int(np.prod(shape)),)
-        e = mass(values, flat).reshape(*flat, n, n)
-        coeffs = {k: np.linalg.solve(e, f(values, flat).reshape(*flat, n, n))
+        system = self._system(options)
+        values, batch = self._quantity_values(params, system)
+        args = values + self._equilibrium_values(params, options, system)
+        e = mass(values, (batch,)).reshape(batch, n, n)
+        coeffs = {k: np.linalg.solve(e, f(args, (batch,)).reshape(batch, n, n))
                   for k, f in funcs.items()}
         return PolyMatrix(coeffs)
 
@@ -256,7 +323,10 @@ class Model(ABC):
             cache[key] = (sp.lambdify(args, list(system.force), modules="numpy", cse=True),
                           sp.lambdify(list(system.quantities), system.mass, modules="numpy"))
         force, mass = cache[key]
-        values, _ = self._quantity_values(params, system)
+        values, batch = self._quantity_values(params, system)
+        if batch != 1:
+            raise ValueError("vector_field takes one parameter set")
+        values = [float(v[0]) for v in values]
         x = np.asarray(x, dtype=float)
         f = np.array([np.broadcast_to(np.asarray(c, dtype=float), x.shape[1:])
                       for c in force(*x, speed, *values)])
@@ -304,10 +374,9 @@ class Model(ABC):
             degree = max(p.degree() for p in polys)
             exprs = [p.coeff_monomial(system.speed ** j) for p in polys
                      for j in range(degree + 1)]
-            cache[key] = (len(coeffs), degree,
-                          _lambdify_entries(list(system.quantities), exprs))
+            syms = [*system.quantities, *system.equilibrium_symbols]
+            cache[key] = (len(coeffs), degree, _lambdify_entries(syms, exprs))
         rows, degree, func = cache[key]
-        values, shape = self._quantity_values(params, system)
-        flat = (int(np.prod(shape or (1,))),)
-        values = [np.broadcast_to(v, shape).reshape(-1) for v in values]
-        return func(values, flat).reshape(*flat, rows, degree + 1)
+        values, batch = self._quantity_values(params, system)
+        args = values + self._equilibrium_values(params, options, system)
+        return func(args, (batch,)).reshape(batch, rows, degree + 1)
