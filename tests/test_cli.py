@@ -154,3 +154,42 @@ def test_bad_input_real_process(tmp_path):
     assert proc.stderr.startswith("error: ") and proc.stderr.count("\n") == 1
     assert "Traceback" not in proc.stderr
     assert not out.exists()
+
+
+@pytest.mark.parametrize("preset, vmin, vmax", [
+    ("xiao2025-table1", 0, 200), ("xiao2025-table2", 0, 50), ("somieski1997", 0.5, 80),
+    ("thota-5dof", 0.5, 100), ("thota-7dof", 0.5, 100)])
+def test_critical_json_every_model(capsys, preset, vmin, vmax):
+    code, out, err = cli(capsys, "critical", preset, "--vmin", str(vmin), "--vmax", str(vmax),
+                         "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    gear = load_source(preset)
+    assert data["model"] == gear.model.name
+    assert data["speed_range_m_s"] == [vmin, vmax]
+    expected = critical_speeds(gear, vmin=vmin, vmax=vmax)
+    assert data["stable_at_vmin"] == expected.stable_at_vmin
+    assert [c["speed_m_s"] for c in data["crossings"]] == pytest.approx(
+        [c.speed_m_s for c in expected.crossings])
+    for c in data["crossings"]:
+        assert set(c) >= {"speed_m_s", "frequency_hz", "direction"}
+    assert data["critical_speed_m_s"] == expected.critical_speed_m_s
+
+
+def test_model_default_speed_range(capsys):
+    _, out, _ = cli(capsys, "critical", "thota-7dof", "--json")
+    data = json.loads(out)
+    assert data["speed_range_m_s"] == [0.5, 100.0]
+    assert data["equilibrium"]["beta"] > 0
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["critical", "thota-5dof", "--option", "force=cubic"], "force"),
+    (["critical", "thota-5dof", "--option", "tire=point"], "unknown option 'tire'"),
+    (["critical", "thota-5dof", "--option", "force"], "NAME=VALUE"),
+    (["critical", "somieski1997", "--set", "kappa=1"], "Somieski's convention"),
+    (["critical", "thota-7dof", "--set", "kbeta=0"], "'kbeta'"),
+])
+def test_bad_model_options(capsys, args, fragment):
+    code, out, err = cli(capsys, *args)
+    assert code == 2 and out == "" and err.count("\n") == 1 and fragment in err

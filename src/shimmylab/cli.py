@@ -1,7 +1,8 @@
 """The ``shimmylab`` command line.
 
 Every command that reads a gear takes SOURCE (a preset name or a TOML file,
-default ``xiao2025-table1``), ``--set NAME=VALUE`` (repeatable) and ``--tire``.
+default ``xiao2025-table1``), ``--set NAME=VALUE`` and ``--option NAME=VALUE``
+(repeatable; ``--tire`` is shorthand for ``--option tire=...``).
 Bad input prints one line ``error: ...`` on stderr and exits with status 2.
 """
 
@@ -18,7 +19,7 @@ from rich.console import Console
 from rich.table import Table
 
 from .errors import InputError
-from .parameters import DEFAULT_SOURCE, Gear, load_source, preset_names
+from .parameters import DEFAULT_SOURCE, Gear, load_source, parse_assignment, preset_names
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="shimmylab: aircraft landing-gear shimmy analysis (SI units).")
@@ -30,9 +31,13 @@ SourceArg = Annotated[str | None, typer.Argument(
 SetOpt = Annotated[list[str] | None, typer.Option(
     "--set", help="Override a parameter, NAME=VALUE (SI units); repeatable.")]
 TireOpt = Annotated[str | None, typer.Option(
-    "--tire", help="Tire law: point (eq. 6 as printed) or stretched-string (relaxation).")]
-VminOpt = Annotated[float, typer.Option("--vmin", help="Lowest speed [m/s].")]
-VmaxOpt = Annotated[float, typer.Option("--vmax", help="Highest speed [m/s].")]
+    "--tire", help="Shorthand for --option tire=NAME (xiao2025: point or stretched-string).")]
+OptionOpt = Annotated[list[str] | None, typer.Option(
+    "--option", help="Model option NAME=VALUE, e.g. force=linear; repeatable.")]
+VminOpt = Annotated[float | None, typer.Option(
+    "--vmin", help="Lowest speed [m/s] (default: the model's range).", show_default=False)]
+VmaxOpt = Annotated[float | None, typer.Option(
+    "--vmax", help="Highest speed [m/s] (default: the model's range).", show_default=False)]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
 
 
@@ -40,8 +45,24 @@ def _console() -> Console:
     return Console(width=100 if not sys.stdout.isatty() else None, highlight=False, markup=False)
 
 
-def _gear(source: str | None, sets: list[str] | None, tire: str | None) -> Gear:
-    return load_source(source, sets=sets or [], options={"tire": tire} if tire else None)
+def _gear(source: str | None, sets: list[str] | None, tire: str | None,
+          option: list[str] | None) -> Gear:
+    options = dict(parse_assignment(text, option="--option") for text in option or [])
+    if tire:
+        options["tire"] = tire
+    return load_source(source, sets=sets or [], options=options)
+
+
+def _options(gear: Gear) -> str:
+    return ", ".join(f"{k} {v}" for k, v in gear.options.items()) or "no options"
+
+
+def _equilibrium(gear: Gear, eq: dict[str, float]) -> str | None:
+    nonzero = {k: v for k, v in eq.items() if v != 0}
+    if not nonzero:
+        return None
+    units = dict(zip(gear.model.state_names, gear.model.state_units, strict=True))
+    return "equilibrium: " + ", ".join(f"{k} = {v:.6g} {units[k]}" for k, v in nonzero.items())
 
 
 def _crossing_table(result) -> Table:
@@ -57,8 +78,9 @@ def _crossing_table(result) -> Table:
 
 def _summary(console: Console, gear: Gear, result) -> None:
     vmin, vmax = result.speed_range_m_s
-    console.print(f"{gear.title or gear.source}  [model {gear.model.name}, "
-                  f"tire {gear.options.get('tire', '-')}]")
+    console.print(f"{gear.title or gear.source}  [model {gear.model.name}, {_options(gear)}]")
+    if line := _equilibrium(gear, result.equilibrium):
+        console.print(line)
     console.print(f"speed range {vmin:g} to {vmax:g} m/s; stable at vmin: "
                   f"{'yes' if result.stable_at_vmin else 'no'}")
     if result.crossings:
@@ -74,7 +96,8 @@ def _summary(console: Console, gear: Gear, result) -> None:
 
 @app.command()
 def analyze(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = None,
-            vmin: VminOpt = 0.0, vmax: VmaxOpt = 200.0,
+            option: OptionOpt = None,
+            vmin: VminOpt = None, vmax: VmaxOpt = None,
             plot: Annotated[str, typer.Option(
                 "--plot", help="PNG figure of eigenvalues against speed.")
             ] = "shimmylab-analyze.png",
@@ -84,7 +107,7 @@ def analyze(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = None,
     from .plots import eigenvalue_speed_figure
     from .stability import critical_speeds
 
-    gear = _gear(source, set_, tire)
+    gear = _gear(source, set_, tire, option)
     if not no_plot and not plot.lower().endswith(".png"):
         raise InputError(f"--plot {plot}: the figure is a PNG file (use .png)")
     result = critical_speeds(gear, vmin=vmin, vmax=vmax)
@@ -97,16 +120,17 @@ def analyze(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = None,
 
 @app.command()
 def critical(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = None,
-             vmin: VminOpt = 0.0, vmax: VmaxOpt = 200.0, json_: JsonOpt = False,
+             option: OptionOpt = None,
+             vmin: VminOpt = None, vmax: VmaxOpt = None, json_: JsonOpt = False,
              method: Annotated[str, typer.Option(
-                 "--method", help="bialternate (default) or hurwitz.")] = "bialternate",
+                 "--method", help="bialternate (default), hurwitz or general.")] = "bialternate",
              ) -> None:
     """Every stability-boundary crossing in (vmin, vmax], found exactly."""
     from .stability import critical_speeds
 
-    if method not in ("bialternate", "hurwitz"):
-        raise InputError(f"--method {method}: must be bialternate or hurwitz")
-    gear = _gear(source, set_, tire)
+    if method not in ("bialternate", "hurwitz", "general"):
+        raise InputError(f"--method {method}: must be bialternate, hurwitz or general")
+    gear = _gear(source, set_, tire, option)
     result = critical_speeds(gear, vmin=vmin, vmax=vmax, method=method)
     if json_:
         print(result.to_json())
@@ -117,11 +141,12 @@ def critical(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = None
 @app.command()
 def eig(source: SourceArg = None,
         speed: Annotated[float, typer.Option("--speed", help="Forward speed [m/s].")] = ...,
-        set_: SetOpt = None, tire: TireOpt = None, json_: JsonOpt = False) -> None:
+        set_: SetOpt = None, tire: TireOpt = None, option: OptionOpt = None,
+        json_: JsonOpt = False) -> None:
     """Eigenvalues at one speed, with frequency and damping ratio per mode."""
     from .stability import eigenvalues
 
-    gear = _gear(source, set_, tire)
+    gear = _gear(source, set_, tire, option)
     result = eigenvalues(gear, speed)
     if json_:
         print(json.dumps({"model": gear.model.name, "source": gear.source, **result.to_dict()},
@@ -130,6 +155,8 @@ def eig(source: SourceArg = None,
     console = _console()
     console.print(f"{gear.title or gear.source} at V = {speed:g} m/s: "
                   f"{'stable' if result.stable else 'UNSTABLE'}")
+    if line := _equilibrium(gear, result.equilibrium):
+        console.print(line)
     table = Table(box=box.MARKDOWN)
     for col in ("mode", "Re [1/s]", "Im [rad/s]", "frequency [Hz]", "damping ratio"):
         table.add_column(col, justify="right")
@@ -141,12 +168,13 @@ def eig(source: SourceArg = None,
 
 @params_app.command("show")
 def params_show(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = None,
+                option: OptionOpt = None,
                 json_: JsonOpt = False) -> None:
     """Given and derived values with units; assumed values and inconsistencies marked."""
-    gear = _gear(source, set_, tire)
+    gear = _gear(source, set_, tire, option)
     model, values = gear.model, gear.values()
     derived = model.derived(values)
-    checks = model.consistency(values) if hasattr(model, "consistency") else []
+    checks = model.consistency(values)
     if json_:
         print(json.dumps({
             "model": model.name, "source": gear.source, "options": gear.options,
@@ -160,8 +188,7 @@ def params_show(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = N
         }, indent=2))
         return
     console = _console()
-    console.print(f"{gear.title or gear.source}  [model {model.name}, "
-                  f"options: {', '.join(f'{k}={v}' for k, v in gear.options.items()) or '-'}]")
+    console.print(f"{gear.title or gear.source}  [model {model.name}, {_options(gear)}]")
     if gear.reference:
         console.print(f"reference: {gear.reference}")
     table = Table(title="given", box=box.MARKDOWN, title_justify="left")
@@ -195,15 +222,16 @@ def params_show(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = N
 
 
 @app.command()
-def formula(source: SourceArg = None, tire: TireOpt = None, set_: SetOpt = None,
+def formula(source: SourceArg = None, tire: TireOpt = None, option: OptionOpt = None,
+            set_: SetOpt = None,
             latex: Annotated[bool, typer.Option("--latex", help="Print LaTeX.")] = False,
-            vmin: VminOpt = 0.0, vmax: VmaxOpt = 200.0) -> None:
+            vmin: VminOpt = None, vmax: VmaxOpt = None) -> None:
     """Routh-Hurwitz critical-speed conditions in symbolic form (SymPy)."""
     from .analytic import exact_crossings, formula_text, hurwitz_speed_polynomial
-    from .stability import check_speed_range
+    from .stability import speed_range
 
-    check_speed_range(vmin, vmax)
-    gear = _gear(source, set_, tire)
+    gear = _gear(source, set_, tire, option)
+    vmin, vmax = speed_range(gear, vmin, vmax)
     text = formula_text(gear.model, gear.options, latex=latex)
     print(text, end="")
     if latex:
@@ -226,10 +254,10 @@ def sweep_cmd(source: SourceArg = None,
               grid: Annotated[list[str] | None, typer.Option(
                   "--grid", help="NAME=START:STOP:COUNT; repeatable (Cartesian product).")] = None,
               out: Annotated[str | None, typer.Option("--out", help="Output file (.csv).")] = None,
-              set_: SetOpt = None, tire: TireOpt = None,
-              vmin: VminOpt = 0.0, vmax: VmaxOpt = 200.0) -> None:
+              set_: SetOpt = None, tire: TireOpt = None, option: OptionOpt = None,
+              vmin: VminOpt = None, vmax: VmaxOpt = None) -> None:
     """Critical speed and frequency at every point of a parameter grid."""
-    from .stability import check_speed_range
+    from .stability import speed_range
     from .sweeps import parse_grid, sweep
 
     if not grid:
@@ -238,8 +266,8 @@ def sweep_cmd(source: SourceArg = None,
         raise InputError("--out: an output file (.csv) is required")
     if not out.lower().endswith(".csv"):
         raise InputError(f"--out {out}: unsupported file type (use .csv)")
-    check_speed_range(vmin, vmax)
-    gear = _gear(source, set_, tire)
+    gear = _gear(source, set_, tire, option)
+    vmin, vmax = speed_range(gear, vmin, vmax)
     axes = [parse_grid(g, gear.model.Parameters.names()) for g in grid]
     result = sweep(gear, axes, vmin=vmin, vmax=vmax)
     result.write(out)

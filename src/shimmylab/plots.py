@@ -37,7 +37,8 @@ def eigenvalue_speed_figure(gear: Gear, result: CriticalSpeedResult, path: str, 
         Speeds sampled for the curves (the crossings themselves are exact).
     """
     vmin, vmax = result.speed_range_m_s
-    speeds = np.linspace(vmin, vmax, points)
+    # A(V) may be singular at V = 0 (1/V terms): start just above it
+    speeds = np.linspace(max(vmin, 1e-6 * vmax), vmax, points)
     eigs = speed_scan(gear, speeds)
     vv = np.broadcast_to(speeds[:, None], eigs.shape)
     fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7.5, 6.5))
@@ -53,15 +54,14 @@ def eigenvalue_speed_figure(gear: Gear, result: CriticalSpeedResult, path: str, 
         ax2.annotate(f"{c.speed_m_s:.1f} m/s\n{c.frequency_hz:.2f} Hz",
                      (c.speed_m_s, c.frequency_hz), textcoords="offset points",
                      xytext=(4, 4), fontsize=8, color=color)
-    re_max = float(np.max(np.abs(eigs.real)))
-    ax1.set_ylim(-min(re_max, 20 * max(1.0, np.median(np.abs(eigs.real)))) * 1.1,
-                 max(1.0, float(eigs.real.max())) * 1.2)
-    ax1.set_ylabel("Re(eigenvalue) [1/s]")
+    # symmetric log: the least-damped modes near zero and the fast ones both show
+    ax1.set_yscale("symlog", linthresh=1.0)
+    ax1.set_ylabel("Re(eigenvalue) [1/s] (linear within +-1)")
     ax2.set_ylabel("frequency Im/(2 pi) [Hz]")
     ax2.set_xlabel("forward speed V [m/s]")
     crit = result.critical_speed_m_s
-    tire = gear.options.get("tire", "-")
-    title = f"{gear.title or gear.source} ({gear.model.name}, tire: {tire})"
+    opts = ", ".join(f"{k}: {v}" for k, v in gear.options.items())
+    title = f"{gear.title or gear.source} ({gear.model.name}{', ' + opts if opts else ''})"
     sub = (f"critical shimmy speed {crit:.2f} m/s at {result.critical_frequency_hz:.2f} Hz"
            if crit is not None else f"no destabilizing crossing in [{vmin:g}, {vmax:g}] m/s")
     ax1.set_title(f"{title}\n{sub}", fontsize=9)

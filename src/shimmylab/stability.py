@@ -116,6 +116,8 @@ class CriticalSpeedResult:
         The lowest destabilizing crossing, or None if there is none.
     method : str
         Which route found the crossings.
+    equilibrium : dict
+        State name -> equilibrium value (SI) about which the model is linearised.
     """
 
     model: str
@@ -127,6 +129,7 @@ class CriticalSpeedResult:
     critical_speed_m_s: float | None
     critical_frequency_hz: float | None
     method: str = "bialternate"
+    equilibrium: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (the ``shimmylab critical --json`` object)."""
@@ -161,7 +164,7 @@ class EigenResult:
     eigenvalues: np.ndarray
     frequency_hz: np.ndarray
     damping_ratio: np.ndarray
-    state_names: tuple[str, ...] = field(default=())
+    equilibrium: dict[str, float] = field(default_factory=dict)
 
     @property
     def stable(self) -> bool:
@@ -173,6 +176,7 @@ class EigenResult:
         return {
             "speed_m_s": self.speed_m_s,
             "stable": self.stable,
+            "equilibrium": dict(self.equilibrium),
             "modes": [
                 {"real_1_s": float(ev.real), "imag_rad_s": float(ev.imag),
                  "frequency_hz": float(f), "damping_ratio": float(z)}
@@ -381,7 +385,8 @@ def _classify(poly: PolyMatrix, cand: np.ndarray, hopf: bool, vmin: float, vmax:
     # a root at vmin itself (V = 0 for the point-contact tire) is the range's edge
     tol_v = min(1e-9 * max(1.0, vmax), 1e-3 * (vmax - vmin))
     real = np.abs(cand.imag) <= 1e-6 * np.maximum(1.0, np.abs(cand.real))
-    inrange = (cand.real > vmin - 1e-6 * max(1.0, vmax)) & (cand.real < vmax * (1 + 1e-6) + 1e-9)
+    # strictly above vmin (A may be singular there: 1/V terms at V = 0)
+    inrange = (cand.real > vmin + tol_v) & (cand.real < vmax * (1 + 1e-6) + 1e-9)
     rows, cols = np.nonzero(np.isfinite(cand) & real & inrange)
     v = cand[rows, cols].real
     eigs = _eig_at(poly.take(rows), v)
@@ -649,12 +654,28 @@ def _dedupe(speed, freq, slope, hopf, vmax):
     return tuple(np.take_along_axis(x, order, axis=1) for x in (speed, freq, slope, hopf))
 
 
+def equilibrium(gear: Gear) -> dict[str, float]:
+    """The equilibrium state of a gear, state name -> value (SI)."""
+    x = gear.model.equilibrium(gear.values(), gear.options)[0]
+    return {name: float(v) for name, v in zip(gear.model.state_names, x, strict=True)}
+
+
 def linearisation(gear: Gear) -> PolyMatrix:
     """The linearisation ``A(V)`` of a gear (batch of one)."""
     return gear.model.linear_coefficients(gear.values(), gear.options)
 
 
-def critical_speeds(gear: Gear, *, vmin: float = 0.0, vmax: float = 200.0,
+def speed_range(gear: Gear, vmin: float | None = None,
+                vmax: float | None = None) -> tuple[float, float]:
+    """``(vmin, vmax)`` with unset ends taken from the model's default range, checked."""
+    lo, hi = gear.model.speed_range
+    vmin = lo if vmin is None else float(vmin)
+    vmax = hi if vmax is None else float(vmax)
+    check_speed_range(vmin, vmax)
+    return vmin, vmax
+
+
+def critical_speeds(gear: Gear, *, vmin: float | None = None, vmax: float | None = None,
                     method: Method = "bialternate") -> CriticalSpeedResult:
     """Every stability-boundary crossing of one gear in ``(vmin, vmax]``.
 
@@ -662,10 +683,11 @@ def critical_speeds(gear: Gear, *, vmin: float = 0.0, vmax: float = 200.0,
     ----------
     gear : Gear
         A loaded source (:func:`shimmylab.load_source`).
-    vmin, vmax : float
-        Speed range [m/s].
-    method : {"bialternate", "hurwitz"}
-        Route to the exact crossing speeds.
+    vmin, vmax : float, optional
+        Speed range [m/s]; unset ends come from the model's default range
+        (``Model.speed_range``).
+    method : {"bialternate", "hurwitz", "general"}
+        Route to the crossing speeds.
 
     Returns
     -------
@@ -678,6 +700,7 @@ def critical_speeds(gear: Gear, *, vmin: float = 0.0, vmax: float = 200.0,
     >>> round(r.critical_speed_m_s, 2)
     151.6
     """
+    vmin, vmax = speed_range(gear, vmin, vmax)
     poly = linearisation(gear)
     charpoly = (gear.model.charpoly_speed_coefficients(gear.values(), gear.options)
                 if method == "hurwitz" else None)
@@ -689,7 +712,7 @@ def critical_speeds(gear: Gear, *, vmin: float = 0.0, vmax: float = 200.0,
         stable_at_vmin=bool(batch.stable_at_vmin[0]), crossings=batch.crossings(0),
         critical_speed_m_s=None if np.isnan(crit) else float(crit),
         critical_frequency_hz=None if np.isnan(crit) else float(batch.critical_frequency[0]),
-        method=method)
+        method=method, equilibrium=equilibrium(gear))
 
 
 def modes(eigs: np.ndarray) -> np.ndarray:
@@ -720,4 +743,4 @@ def eigenvalues(gear: Gear, speed: float) -> EigenResult:
     damping = np.where(mag > 0, -eigs.real / np.where(mag > 0, mag, 1), 0.0)
     return EigenResult(speed_m_s=float(speed), eigenvalues=eigs,
                        frequency_hz=np.abs(eigs.imag) / (2 * np.pi), damping_ratio=damping,
-                       state_names=gear.model.state_names)
+                       equilibrium=equilibrium(gear))

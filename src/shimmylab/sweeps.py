@@ -20,7 +20,7 @@ import xarray as xr
 from ._io import atomic_path
 from .errors import InputError, suggest
 from .parameters import Gear, parse_assignment, parse_number
-from .stability import CriticalBatch, check_speed_range, critical_speeds_batch
+from .stability import CriticalBatch, critical_speeds_batch, speed_range
 
 __all__ = ["GridAxis", "SweepResult", "parse_grid", "sweep"]
 
@@ -136,8 +136,8 @@ def _check_corners(gear: Gear, axes: Sequence[GridAxis]) -> None:
             raise InputError(f"--grid {names}: {exc}") from None
 
 
-def sweep(gear: Gear, axes: Sequence[GridAxis], *, vmin: float = 0.0, vmax: float = 200.0,
-          chunk: int = 20000) -> SweepResult:
+def sweep(gear: Gear, axes: Sequence[GridAxis], *, vmin: float | None = None,
+          vmax: float | None = None, chunk: int = 20000) -> SweepResult:
     """Critical speed and frequency over the Cartesian product of ``axes``.
 
     Parameters
@@ -145,8 +145,8 @@ def sweep(gear: Gear, axes: Sequence[GridAxis], *, vmin: float = 0.0, vmax: floa
     gear : Gear
         Base gear; parameters on a grid are replaced by the grid values.
     axes : sequence of GridAxis
-    vmin, vmax : float
-        Speed range [m/s].
+    vmin, vmax : float, optional
+        Speed range [m/s] (default: the model's range).
     chunk : int
         Grid points per vectorised engine call (bounds the memory used).
 
@@ -154,7 +154,7 @@ def sweep(gear: Gear, axes: Sequence[GridAxis], *, vmin: float = 0.0, vmax: floa
     -------
     SweepResult
     """
-    check_speed_range(vmin, vmax)
+    vmin, vmax = speed_range(gear, vmin, vmax)
     names = [a.name for a in axes]
     if len(set(names)) != len(names):
         raise InputError(f"--grid: parameter given twice ({', '.join(names)})")

@@ -174,6 +174,8 @@ class Model(ABC):
     state_units: ClassVar[tuple[str, ...]]
     #: options: name -> allowed values (the first is the default)
     options: ClassVar[dict[str, tuple[str, ...]]] = {}
+    #: default speed range [m/s] for commands not given --vmin/--vmax
+    speed_range: ClassVar[tuple[float, float]] = (0.0, 200.0)
 
     @abstractmethod
     def quantities(self, p: Mapping[str, Any]) -> dict[str, Any]:
@@ -190,6 +192,10 @@ class Model(ABC):
     def derived(self, p: Mapping[str, Any]) -> dict[str, tuple[Any, str, str]]:
         """Derived quantities to report: name -> (value, unit, how it is obtained)."""
         return {}
+
+    def consistency(self, p: Mapping[str, Any]) -> list[tuple[str, float, float, str]]:
+        """Given values against the source's own formulas: (name, given, formula, how)."""
+        return []
 
     # -- generic machinery, cached per options ---------------------------------
     def _cache(self) -> dict:

@@ -64,6 +64,8 @@ class Somieski1997(Model):
     Parameters = SomieskiParameters
     state_names = ("psi", "psi_dot", "lambda")
     state_units = ("rad", "rad/s", "m")
+    #: the reference's range of interest, 0-80 m/s; V = 0 itself is singular
+    speed_range: ClassVar[tuple[float, float]] = (0.5, 80.0)
     options: ClassVar[dict[str, tuple[str, ...]]] = {
         "force": ("saturated", *(f for f in FORCE_LAWS if f != "saturated"))}
 

@@ -74,6 +74,8 @@ class Thota(Model):
     """Thota-Krauskopf-Lowenberg nose gear; ``longitudinal`` adds beta (7 states)."""
 
     options: ClassVar[dict[str, tuple[str, ...]]] = {"force": ("magic", "linear")}
+    #: the range of the authors' studies; below it the kappa/V term dominates
+    speed_range: ClassVar[tuple[float, float]] = (0.5, 100.0)
 
     def __init__(self, longitudinal: bool):
         self.longitudinal = longitudinal

@@ -1,0 +1,76 @@
+"""The documentation states what the code does: parameter tables and quoted numbers."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from shimmylab import critical_speeds, load_source
+from shimmylab.models import MODELS
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+
+
+@pytest.mark.parametrize("name", sorted(MODELS))
+def test_models_md_lists_every_parameter_with_its_unit(name):
+    sections = (DOCS / "models.md").read_text().split("\n## ")
+    text = next(sec for sec in sections if f"`{name}`" in sec.splitlines()[0])
+    params = MODELS[name].Parameters
+    for p in params.names():
+        units = re.findall(rf"^\| `{re.escape(p)}` \| ([^|]+) \|", text, re.M)
+        assert params.unit(p) in [u.strip() for u in units], f"{name}: {p} [{params.unit(p)}]"
+
+
+def test_models_md_thota_table():
+    text = (DOCS / "models.md").read_text()
+    for preset in ("thota-5dof", "thota-7dof"):
+        r = critical_speeds(load_source(preset), vmin=0.5, vmax=100)
+        row = next(line for line in text.splitlines() if line.startswith(f"| `{preset}` | yes"))
+        first, onset, last = r.crossings
+        assert f"{first.speed_m_s:.3f} m/s" in row
+        assert f"{onset.speed_m_s:.3f} m/s, {onset.frequency_hz:.2f} Hz" in row
+        assert f"{last.speed_m_s:.2f} m/s ({last.frequency_hz:.2f} Hz)" in row
+
+
+def test_somieski_statements():
+    r = critical_speeds(load_source("somieski1997"), vmin=0.5, vmax=200)
+    assert r.stable_at_vmin and r.crossings == []
+    r = critical_speeds(load_source("somieski1997", sets=["k=-30"]), vmin=0.5, vmax=200)
+    assert round(r.critical_speed_m_s, 2) == 37.26
+    assert round(r.critical_frequency_hz, 1) == 51.5
+
+
+def _readme_examples():
+    text = (DOCS.parent / "README.md").read_text()
+    for block in re.findall(r"```\n(\$ shimmylab [^\n]*)\n(.*?)```", text, re.S):
+        yield block[0][2:].split()[1:], block[1]
+
+
+def _tokens(text: str) -> list:
+    out = []
+    for tok in re.findall(r"[^\s|,:\"\[\]{}]+", text):
+        try:
+            out.append(float(tok))
+        except ValueError:
+            out.append(tok)
+    return out
+
+
+def test_readme_examples_are_current(capsys, tmp_path, monkeypatch):
+    from shimmylab.cli import run
+
+    monkeypatch.chdir(tmp_path)
+    examples = list(_readme_examples())
+    assert len(examples) >= 3
+    for args, shown in examples:
+        assert run(args) == 0
+        out = capsys.readouterr().out
+        got, want = _tokens(out), _tokens(shown)
+        assert len(got) == len(want), args
+        for g, w in zip(got, want, strict=True):
+            if isinstance(w, float):
+                assert g == pytest.approx(w, rel=1e-9, abs=1e-12), args
+            else:
+                assert g == w, args
