@@ -42,7 +42,8 @@ JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on 
 
 
 def _console() -> Console:
-    return Console(width=100 if not sys.stdout.isatty() else None, highlight=False, markup=False)
+    return Console(width=100 if not sys.stdout.isatty() else None, highlight=False, markup=False,
+                   soft_wrap=True)
 
 
 def _gear(source: str | None, sets: list[str] | None, tire: str | None,
