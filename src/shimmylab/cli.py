@@ -250,29 +250,40 @@ def formula(source: SourceArg = None, tire: TireOpt = None, option: OptionOpt = 
               f"f = {r['frequency_hz']:.10g} Hz")
 
 
+ChunkOpt = Annotated[int, typer.Option("--chunk-size", help="Grid points per chunk.")]
+SchedulerOpt = Annotated[str | None, typer.Option(
+    "--scheduler", help="Run on an existing dask.distributed scheduler, tcp://HOST:PORT.")]
+WorkersOpt = Annotated[int | None, typer.Option(
+    "--workers", help="Run on a local dask cluster of N worker processes.")]
+QuietOpt = Annotated[bool, typer.Option("--quiet", help="No progress bar.")]
+
+
 @app.command("sweep")
 def sweep_cmd(source: SourceArg = None,
               grid: Annotated[list[str] | None, typer.Option(
                   "--grid", help="NAME=START:STOP:COUNT; repeatable (Cartesian product).")] = None,
-              out: Annotated[str | None, typer.Option("--out", help="Output file (.csv).")] = None,
+              out: Annotated[str | None, typer.Option(
+                  "--out", help="Output file: .nc (netCDF) or .csv.")] = None,
               set_: SetOpt = None, tire: TireOpt = None, option: OptionOpt = None,
-              vmin: VminOpt = None, vmax: VmaxOpt = None) -> None:
+              vmin: VminOpt = None, vmax: VmaxOpt = None,
+              chunk: ChunkOpt = 20000, scheduler: SchedulerOpt = None,
+              workers: WorkersOpt = None, quiet: QuietOpt = False) -> None:
     """Critical speed and frequency at every point of a parameter grid."""
-    from .stability import speed_range
-    from .sweeps import parse_grid, sweep
+    from .sweeps import check_output_path, executor, finish_chunks, parse_grid, sweep, write_dataset
 
     if not grid:
         raise InputError("--grid: at least one NAME=START:STOP:COUNT is required")
     if not out:
-        raise InputError("--out: an output file (.csv) is required")
-    if not out.lower().endswith(".csv"):
-        raise InputError(f"--out {out}: unsupported file type (use .csv)")
+        raise InputError("--out: an output file (.nc or .csv) is required")
+    check_output_path(out)
     gear = _gear(source, set_, tire, option)
-    vmin, vmax = speed_range(gear, vmin, vmax)
     axes = [parse_grid(g, gear.model.Parameters.names()) for g in grid]
-    result = sweep(gear, axes, vmin=vmin, vmax=vmax)
-    result.write(out)
-    crit = result.batch.critical_speed
+    with executor(scheduler=scheduler, workers=workers) as runner:
+        ds = sweep(gear, axes, vmin=vmin, vmax=vmax, chunk=chunk, out=out, runner=runner,
+                   quiet=quiet)
+    write_dataset(ds, out)
+    finish_chunks(out)
+    crit = ds.critical_speed.values.reshape(-1)
     found = np.isfinite(crit)
     msg = f"{out}: {crit.size} grid points"
     if found.any():

@@ -1,28 +1,49 @@
-"""Parameter sweeps: critical speed and frequency over a grid of parameters.
+"""Parameter sweeps at any scale: grids, chunked execution, resume, outputs.
 
 A grid is one or more axes ``NAME=START:STOP:COUNT`` (``COUNT`` points,
-``numpy.linspace``); the sweep covers their Cartesian product. Every point is
-computed by the vectorised engine (:func:`shimmylab.stability.critical_speeds_batch`)
-in chunks, never one point at a time.
+``numpy.linspace``); a sweep covers their Cartesian product, in C order (the
+last axis varies fastest). Work is cut into chunks of grid points; every chunk
+is computed by the vectorised engine, never one point at a time, and can run
+
+* in this process (the default),
+* on a local dask.distributed cluster (``workers=N``), or
+* on an existing cluster (``scheduler="tcp://host:8786"``).
+
+Each completed chunk is written at once (atomically) to ``<out>.partial/``;
+a run that is killed and started again with the same command and output
+resumes from the completed chunks, and the final result equals an
+uninterrupted run. Outputs are :class:`xarray.Dataset` objects written to
+netCDF (``.nc``) or CSV (``.csv``) by the output file's extension.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import hashlib
 import itertools
+import json
 import math
-from collections.abc import Iterable, Sequence
+import shutil
+import sys
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import xarray as xr
 
 from ._io import atomic_path
 from .errors import InputError, suggest
+from .models import get_model
 from .parameters import Gear, parse_assignment, parse_number
-from .stability import CriticalBatch, critical_speeds_batch, speed_range
+from .stability import critical_speeds_batch, speed_range
 
-__all__ = ["GridAxis", "SweepResult", "parse_grid", "sweep"]
+__all__ = ["GridAxis", "parse_grid", "sweep", "run_chunks", "executor", "write_dataset",
+           "check_output_path", "critical_task"]
+
+OUTPUT_TYPES = (".nc", ".csv")
 
 
 @dataclass(frozen=True)
@@ -59,85 +80,251 @@ def parse_grid(text: str, known: Sequence[str]) -> GridAxis:
     return GridAxis(name, start, stop, count)
 
 
-@dataclass
-class SweepResult:
-    """Critical speed and frequency at every grid point.
+def check_output_path(path: str, allowed: Sequence[str] = OUTPUT_TYPES) -> None:
+    """Raise :class:`InputError` unless ``path`` ends in one of ``allowed``."""
+    if Path(path).suffix.lower() not in allowed:
+        raise InputError(f"--out {path}: unsupported file type (use {' or '.join(allowed)})")
 
-    Attributes
-    ----------
-    axes : list of GridAxis
-    batch : CriticalBatch
-        Engine output, grid points flattened in C order (last axis fastest).
-    gear : Gear
-        The base gear (parameters not on a grid).
+
+def check_grid_values(gear: Gear, axes: Sequence[GridAxis]) -> None:
+    """Validate every grid value (via the corners of the grid).
+
+    Parameter bounds are intervals and the cross-field constraints are
+    monotone in each parameter, so the corners validate the whole grid.
     """
-
-    axes: list[GridAxis]
-    batch: CriticalBatch
-    gear: Gear
-
-    @property
-    def shape(self) -> tuple[int, ...]:
-        """Grid shape, one entry per axis."""
-        return tuple(a.count for a in self.axes)
-
-    def to_dataset(self) -> xr.Dataset:
-        """The sweep as an :class:`xarray.Dataset` with units in the attributes."""
-        coords = {a.name: (a.name, a.values, {"units": self.gear.model.Parameters.unit(a.name)})
-                  for a in self.axes}
-        dims = [a.name for a in self.axes]
-        b = self.batch
-        data = {
-            "critical_speed": (dims, b.critical_speed.reshape(self.shape), {"units": "m/s"}),
-            "critical_frequency": (dims, b.critical_frequency.reshape(self.shape),
-                                   {"units": "Hz"}),
-            "stable_at_vmin": (dims, b.stable_at_vmin.reshape(self.shape)),
-        }
-        attrs = {"model": self.gear.model.name, "source": self.gear.source,
-                 "speed_range_m_s": [b.vmin, b.vmax],
-                 **{f"param_{k}": v for k, v in self.gear.values().items()},
-                 **{f"option_{k}": v for k, v in self.gear.options.items()}}
-        return xr.Dataset(data, coords=coords, attrs=attrs)
-
-    def rows(self) -> Iterable[list]:
-        """CSV rows: the grid values, then the results (empty cell = none)."""
-        grids = list(itertools.product(*(a.values for a in self.axes)))
-        b = self.batch
-        count = np.sum(np.isfinite(b.speed), axis=1)
-        for i, point in enumerate(grids):
-            crit, freq = b.critical_speed[i], b.critical_frequency[i]
-            yield [*(repr(float(x)) for x in point), str(bool(b.stable_at_vmin[i])).lower(),
-                   "" if math.isnan(crit) else repr(float(crit)),
-                   "" if math.isnan(freq) else repr(float(freq)), int(count[i])]
-
-    def header(self) -> list[str]:
-        """CSV header row."""
-        return [*(a.name for a in self.axes), "stable_at_vmin", "critical_speed_m_s",
-                "critical_frequency_hz", "n_crossings"]
-
-    def write(self, path: str) -> None:
-        """Write the sweep to ``path`` (``.csv``), atomically."""
-        if not str(path).lower().endswith(".csv"):
-            raise InputError(f"--out {path}: unsupported file type (use .csv)")
-        with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(self.header())
-            writer.writerows(self.rows())
-
-
-def _check_corners(gear: Gear, axes: Sequence[GridAxis]) -> None:
-    # parameter bounds are intervals and the cross-constraints monotone in each
-    # parameter, so validating every corner of the grid validates all of it
+    names = [a.name for a in axes]
+    if len(set(names)) != len(names):
+        raise InputError(f"--grid: parameter given twice ({', '.join(names)})")
     for corner in itertools.product(*((a.start, a.stop) for a in axes)):
         try:
-            gear.with_values(**dict(zip((a.name for a in axes), corner, strict=True)))
+            gear.with_values(**dict(zip(names, corner, strict=True)))
         except InputError as exc:
-            names = ", ".join(a.name for a in axes)
-            raise InputError(f"--grid {names}: {exc}") from None
+            raise InputError(f"--grid {', '.join(names)}: {exc}") from None
+
+
+def grid_points(axes: Sequence[GridAxis]) -> dict[str, np.ndarray]:
+    """Flattened Cartesian product of the axes (C order), name -> values."""
+    mesh = np.meshgrid(*(a.values for a in axes), indexing="ij")
+    return {a.name: m.reshape(-1) for a, m in zip(axes, mesh, strict=True)}
+
+
+def base_attrs(gear: Gear) -> dict[str, Any]:
+    """Dataset attributes that record the gear: model, source, parameters, options."""
+    return {"model": gear.model.name, "source": gear.source,
+            **{f"param_{k}": v for k, v in gear.values().items()},
+            **{f"option_{k}": v for k, v in gear.options.items()}}
+
+
+# ----------------------------------------------------------------- execution
+class _Serial:
+    def run(self, func: Callable, tasks: Sequence[dict], indices: Sequence[int]):
+        for i in indices:
+            yield i, func(tasks[i])
+
+
+class _Dask:
+    def __init__(self, client):
+        self.client = client
+
+    def run(self, func: Callable, tasks: Sequence[dict], indices: Sequence[int]):
+        from distributed import as_completed
+
+        futures = {self.client.submit(func, tasks[i], pure=False, key=f"shimmylab-{i}-"
+                                      f"{id(tasks)}"): i for i in indices}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+
+
+@contextlib.contextmanager
+def executor(*, scheduler: str | None = None, workers: int | None = None) -> Iterator[Any]:
+    """Where chunks run: in-process, a local dask cluster, or an existing one.
+
+    Parameters
+    ----------
+    scheduler : str, optional
+        Address of a running dask.distributed scheduler (``tcp://host:8786``).
+    workers : int, optional
+        Start a local cluster of this many single-threaded worker processes.
+    """
+    if scheduler and workers:
+        raise InputError("--scheduler and --workers: give one or the other")
+    if workers is not None and workers < 1:
+        raise InputError(f"--workers: must be at least 1 (got {workers})")
+    if not scheduler and not workers:
+        yield _Serial()
+        return
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:  # pragma: no cover - dask is a dependency
+        raise InputError("--scheduler/--workers need dask.distributed installed") from None
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout=10)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+        with client:
+            yield _Dask(client)
+        return
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        yield _Dask(client)
+
+
+def _job_hash(spec: Mapping[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(spec, sort_keys=True, default=repr).encode()).hexdigest()
+
+
+def run_chunks(func: Callable[[dict], dict[str, np.ndarray]], tasks: Sequence[dict], *,
+               out: str | None, spec: Mapping[str, Any], runner: Any = None,
+               quiet: bool = True, label: str = "chunks") -> list[dict[str, np.ndarray]]:
+    """Run ``func`` on every task; keep completed chunks on disk; resume.
+
+    Parameters
+    ----------
+    func : callable
+        Module-level function (picklable for dask) mapping a task to arrays.
+    tasks : sequence of dict
+    out : str or None
+        Final output file; chunks are kept in ``<out>.partial/`` until the
+        caller writes it. None: nothing is kept.
+    spec : mapping
+        Everything that defines the job; a rerun resumes only if it matches.
+    runner : optional
+        From :func:`executor`; default in-process.
+    quiet : bool
+        No progress bar (it is also off when stderr is not a terminal).
+
+    Returns
+    -------
+    list of dict
+        One result per task, in task order.
+    """
+    runner = runner or _Serial()
+    results: dict[int, dict[str, np.ndarray]] = {}
+    partial = Path(f"{out}.partial") if out else None
+    if partial is not None:
+        digest = _job_hash({**spec, "chunks": len(tasks)})
+        marker = partial / "job.json"
+        if partial.exists():
+            try:
+                same = json.loads(marker.read_text())["hash"] == digest
+            except (OSError, ValueError, KeyError):
+                same = False
+            if not same:
+                raise InputError(f"{partial}: holds partial results of a different run; "
+                                 "delete it or choose another --out")
+            for i in range(len(tasks)):
+                chunk = partial / f"chunk-{i:06d}.npz"
+                if chunk.exists():
+                    with np.load(chunk) as data:
+                        results[i] = {k: data[k] for k in data.files}
+        else:
+            partial.mkdir(parents=True)
+            with atomic_path(marker) as tmp:
+                tmp.write_text(json.dumps({"hash": digest, "spec": spec}, default=repr))
+    todo = [i for i in range(len(tasks)) if i not in results]
+    show = not quiet and sys.stderr.isatty()
+    with _progress(show, label, len(tasks), len(results)) as advance:
+        for i, result in runner.run(func, tasks, todo):
+            if partial is not None:
+                with atomic_path(partial / f"chunk-{i:06d}.npz") as tmp:
+                    with open(tmp, "wb") as fh:
+                        np.savez(fh, **result)
+            results[i] = result
+            advance()
+    return [results[i] for i in range(len(tasks))]
+
+
+def finish_chunks(out: str | None) -> None:
+    """Remove the chunk store once the final output is written."""
+    if out:
+        shutil.rmtree(f"{out}.partial", ignore_errors=True)
+
+
+@contextlib.contextmanager
+def _progress(show: bool, label: str, total: int, done: int):
+    if not show:
+        yield lambda: None
+        return
+    from rich.progress import Progress
+
+    with Progress(transient=True) as bar:
+        task = bar.add_task(label, total=total, completed=done)
+        yield lambda: bar.advance(task)
+
+
+# ----------------------------------------------------------------- outputs
+def unit_slug(unit: str) -> str:
+    """``"m/s"`` -> ``"m_s"``, ``"Hz"`` -> ``"hz"``: the unit suffix of CSV and JSON keys."""
+    return unit.lower().replace("/", "_").replace(" ", "").replace("^", "")
+
+
+def write_dataset(ds: xr.Dataset, path: str) -> None:
+    """Write ``ds`` to ``path``: netCDF for ``.nc``, CSV for ``.csv``; atomically.
+
+    CSV: one column per coordinate, then one per data variable (named with its
+    unit, ``critical_speed_m_s``), one row per grid point (C order); empty cells
+    for NaN, ``true``/``false`` for booleans.
+    """
+    check_output_path(path)
+    if path.lower().endswith(".nc"):
+        ds = ds.copy()
+        for name, var in ds.data_vars.items():
+            if var.dtype == bool:
+                ds[name] = var.astype("int8")
+                ds[name].attrs.update(var.attrs, flag_meanings="false true")
+        with atomic_path(path) as tmp:
+            ds.to_netcdf(tmp, engine="h5netcdf")
+        return
+    dims = list(next(iter(ds.data_vars.values())).dims) if ds.data_vars else []
+    names = list(ds.data_vars)
+    columns = [np.asarray(ds[d].values) for d in dims]
+    mesh = [m.reshape(-1) for m in np.meshgrid(*columns, indexing="ij")] if dims else []
+    flat = [ds[n].transpose(*dims).values.reshape(-1) for n in names]
+
+    def cell(x: Any) -> str:
+        if isinstance(x, np.bool_ | bool):
+            return "true" if x else "false"
+        if isinstance(x, np.floating | float):
+            return "" if math.isnan(x) else repr(float(x))
+        if isinstance(x, np.integer):
+            return str(int(x))
+        return str(x)
+
+    header = [f"{n}_{unit_slug(ds[n].attrs['units'])}" if "units" in ds[n].attrs else n
+              for n in names]
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow([*dims, *header])
+        for row in zip(*mesh, *flat, strict=True):
+            writer.writerow([cell(x) for x in row])
+
+
+# ----------------------------------------------------------------- critical-speed sweep
+def critical_task(task: dict) -> dict[str, np.ndarray]:
+    """Critical speed and frequency at the grid points of one chunk (a dask task)."""
+    model = get_model(task["model"])
+    poly = model.linear_coefficients(task["params"], task["options"])
+    batch = critical_speeds_batch(poly, vmin=task["vmin"], vmax=task["vmax"])
+    return {"critical_speed": batch.critical_speed,
+            "critical_frequency": batch.critical_frequency,
+            "stable_at_vmin": batch.stable_at_vmin,
+            "n_crossings": np.sum(np.isfinite(batch.speed), axis=1).astype(np.int32)}
+
+
+def chunk_tasks(gear: Gear, points: Mapping[str, np.ndarray], size: int,
+                **extra: Any) -> list[dict]:
+    """Cut flattened grid points into tasks of at most ``size`` points."""
+    total = len(next(iter(points.values())))
+    base = gear.values()
+    return [{"model": gear.model.name, "options": dict(gear.options),
+             "params": {**base, **{k: v[lo:lo + size] for k, v in points.items()}}, **extra}
+            for lo in range(0, total, size)]
 
 
 def sweep(gear: Gear, axes: Sequence[GridAxis], *, vmin: float | None = None,
-          vmax: float | None = None, chunk: int = 20000) -> SweepResult:
+          vmax: float | None = None, chunk: int = 20000, out: str | None = None,
+          runner: Any = None, quiet: bool = True) -> xr.Dataset:
     """Critical speed and frequency over the Cartesian product of ``axes``.
 
     Parameters
@@ -148,40 +335,41 @@ def sweep(gear: Gear, axes: Sequence[GridAxis], *, vmin: float | None = None,
     vmin, vmax : float, optional
         Speed range [m/s] (default: the model's range).
     chunk : int
-        Grid points per vectorised engine call (bounds the memory used).
+        Grid points per task (bounds memory; the unit of resume and of
+        distribution).
+    out : str, optional
+        Output file the caller will write; completed chunks are kept beside
+        it so that a killed run resumes (call :func:`finish_chunks` after).
+    runner : optional
+        From :func:`executor`.
+    quiet : bool
+        No progress bar.
 
     Returns
     -------
-    SweepResult
+    xarray.Dataset
+        ``critical_speed`` [m/s], ``critical_frequency`` [Hz] (NaN: none in the
+        range), ``stable_at_vmin``, ``n_crossings``; one dimension per axis.
     """
     vmin, vmax = speed_range(gear, vmin, vmax)
-    names = [a.name for a in axes]
-    if len(set(names)) != len(names):
-        raise InputError(f"--grid: parameter given twice ({', '.join(names)})")
-    _check_corners(gear, axes)
-    mesh = np.meshgrid(*(a.values for a in axes), indexing="ij")
-    flat = {a.name: m.reshape(-1) for a, m in zip(axes, mesh, strict=True)}
-    total = int(np.prod([a.count for a in axes]))
-    base = gear.values()
-    parts: list[CriticalBatch] = []
-    for lo in range(0, total, chunk):
-        params = {**base, **{k: v[lo:lo + chunk] for k, v in flat.items()}}
-        poly = gear.model.linear_coefficients(params, gear.options)
-        parts.append(critical_speeds_batch(poly, vmin=vmin, vmax=vmax))
-    return SweepResult(list(axes), _concat(parts), gear)
-
-
-def _concat(parts: Sequence[CriticalBatch]) -> CriticalBatch:
-    width = max(p.speed.shape[1] for p in parts)
-
-    def pad(x: np.ndarray, fill) -> np.ndarray:
-        return np.pad(x, ((0, 0), (0, width - x.shape[1])), constant_values=fill)
-
-    return CriticalBatch(
-        speed=np.concatenate([pad(p.speed, np.nan) for p in parts]),
-        frequency=np.concatenate([pad(p.frequency, np.nan) for p in parts]),
-        slope=np.concatenate([pad(p.slope, np.nan) for p in parts]),
-        hopf=np.concatenate([pad(p.hopf, False) for p in parts]),
-        stable_at_vmin=np.concatenate([p.stable_at_vmin for p in parts]),
-        unstable_after=np.concatenate([pad(p.unstable_after, 0) for p in parts]),
-        vmin=parts[0].vmin, vmax=parts[0].vmax)
+    check_grid_values(gear, axes)
+    if chunk < 1:
+        raise InputError(f"--chunk-size: must be at least 1 (got {chunk})")
+    tasks = chunk_tasks(gear, grid_points(axes), chunk, vmin=vmin, vmax=vmax)
+    spec = {"kind": "sweep", "model": gear.model.name, "options": gear.options,
+            "base": gear.values(), "axes": [a.__dict__ for a in axes], "vmin": vmin,
+            "vmax": vmax, "chunk": chunk}
+    parts = run_chunks(critical_task, tasks, out=out, spec=spec, runner=runner, quiet=quiet,
+                       label="sweep")
+    shape = tuple(a.count for a in axes)
+    dims = [a.name for a in axes]
+    units = {"critical_speed": "m/s", "critical_frequency": "Hz"}
+    data = {name: (dims, np.concatenate([p[name] for p in parts]).reshape(shape),
+                   {"units": units[name]} if name in units else {})
+            for name in ("critical_speed", "critical_frequency", "stable_at_vmin",
+                         "n_crossings")}
+    coords = {a.name: (a.name, a.values, {"units": gear.model.Parameters.unit(a.name)})
+              for a in axes}
+    attrs = {**base_attrs(gear), "speed_range_m_s": [vmin, vmax],
+             "description": "lowest destabilizing crossing in (vmin, vmax] at each grid point"}
+    return xr.Dataset(data, coords=coords, attrs=attrs)
