@@ -193,3 +193,70 @@ def test_model_default_speed_range(capsys):
 def test_bad_model_options(capsys, args, fragment):
     code, out, err = cli(capsys, *args)
     assert code == 2 and out == "" and err.count("\n") == 1 and fragment in err
+
+
+def test_map_cli(capsys, tmp_path):
+    out, bnd, fig = tmp_path / "m.nc", tmp_path / "b.csv", tmp_path / "m.png"
+    code, text, err = cli(capsys, "map", "--grid", "V=0:200:41", "--grid", "Csh=20:200:19",
+                          "--out", str(out), "--boundary", str(bnd), "--plot", str(fig),
+                          "--quiet")
+    assert code == 0, err
+    assert "boundary curve" in text
+    import xarray as xr
+    ds = xr.load_dataset(out, engine="h5netcdf")
+    assert ds.growth_rate.dims == ("V", "Csh") and ds.growth_rate.attrs["units"] == "1/s"
+    rows = list(csv.DictReader(bnd.open()))
+    assert rows and set(rows[0]) == {"curve", "kind", "closed", "V", "Csh", "frequency_hz"}
+    assert fig.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_study_cli(capsys, tmp_path):
+    code, text, err = cli(capsys, "study", "--out", str(tmp_path / "s"), "--points", "13",
+                          "--map-speeds", "21", "--quiet")
+    assert code == 0, err
+    files = {p.name for p in (tmp_path / "s").iterdir()}
+    for name in ("Lg", "slenderness", "Ks", "Ktheta", "Cs", "Ctheta", "H1", "Csh"):
+        assert f"study-{name}.png" in files and f"study-{name}.nc" in files
+    assert {"summary.csv", "summary.md", "map-V-Lg.png", "map-V-Csh.png"} <= files
+    rows = list(csv.DictReader((tmp_path / "s" / "summary.csv").open()))
+    csh = next(r for r in rows if r["parameter"] == "Csh")
+    assert csh["direction"] == "raises the critical speed"
+    assert float(csh["critical_speed_m_s"]) == pytest.approx(151.6072, rel=1e-6)
+    assert "strut height Lg" in text
+
+
+def test_design_cli(capsys):
+    code, out, _ = cli(capsys, "design", "margin", "--speed", "100", "--required", "1.2",
+                       "--json")
+    data = json.loads(out)
+    assert code == 0 and data["passes"] and data["margin"] == pytest.approx(1.516072, rel=1e-5)
+    code, out, _ = cli(capsys, "design", "damper", "--speed", "100", "--margin", "1.2",
+                       "--json")
+    data = json.loads(out)
+    assert data["kind"] == "minimum" and data["critical_speed_at_value_m_s"] == pytest.approx(
+        120.0, rel=1e-6)
+    code, out, _ = cli(capsys, "design", "strut", "--speed", "100", "--margin", "1.2")
+    assert code == 0 and "maximum Lg" in out
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["map", "--grid", "V=0:200:5", "--out", "OUT.nc"], "exactly two"),
+    (["map", "--grid", "Csh=0:200:5", "--grid", "Ks=1e5:2e5:3", "--out", "OUT.nc"], "--speed"),
+    (["map", "--grid", "V=-5:200:5", "--grid", "Csh=0:200:5", "--out", "OUT.nc"], "negative"),
+    (["map", "--grid", "V=0:200:5", "--grid", "Cs=0:2:5", "--out", "OUT.txt"], "--out"),
+    (["map", "--grid", "V=0:200:5", "--grid", "Cs=0:2:5", "--out", "OUT.nc",
+      "--plot", "OUT.jpg"], "--plot"),
+    (["study"], "--out"),
+    (["design", "margin", "--speed", "-4"], "--speed"),
+    (["design", "damper", "--speed", "100", "--margin", "0.5"], "--margin"),
+    (["design", "damper", "--speed", "100", "--param", "Cshh"], "Cshh"),
+    (["design", "damper", "--speed", "100", "--range", "5:1"], "--range"),
+    (["design", "strut", "thota-5dof", "--speed", "10"], "strut height"),
+    (["sweep", "--grid", "Csh=1:2:3", "--out", "OUT.nc", "--workers", "0"], "--workers"),
+])
+def test_bad_input_new_commands(capsys, tmp_path, args, fragment):
+    args = [a.replace("OUT", str(tmp_path / "out")) for a in args]
+    code, out, err = cli(capsys, *args)
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert fragment in err
+    assert list(tmp_path.iterdir()) == []

@@ -21,7 +21,7 @@ between the seeding lines.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,6 +33,9 @@ from .models import get_model
 from .parameters import Gear
 from .stability import critical_speeds_batch
 from .sweeps import GridAxis, base_attrs, chunk_tasks, run_chunks
+
+#: maps axis values (name -> array) to parameter values (name -> array)
+Mapper = Callable[[Mapping[str, np.ndarray]], dict[str, np.ndarray]]
 
 __all__ = ["SPEED", "BoundaryCurve", "least_stable", "stability_map", "boundary_curves",
            "map_task"]
@@ -68,8 +71,15 @@ def map_task(task: dict) -> dict[str, np.ndarray]:
     model = get_model(task["model"])
     poly = model.linear_coefficients(task["params"], task["options"])
     speeds = np.asarray(task["speeds"], dtype=float)
-    a = poly(np.broadcast_to(speeds, (poly.batch, speeds.size)))
-    return least_stable(np.linalg.eigvals(a))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = poly(np.broadcast_to(speeds, (poly.batch, speeds.size)))
+    finite = np.isfinite(a).all(axis=(-2, -1))  # 1/V models are singular at V = 0
+    eigs = np.full(a.shape[:-1], np.nan + 0j)
+    eigs[finite] = np.linalg.eigvals(a[finite])
+    out = least_stable(np.where(finite[..., None], eigs, 0))
+    for key in ("growth_rate", "damping_ratio", "frequency"):
+        out[key] = np.where(finite, out[key], np.nan)
+    return out
 
 
 def _split_axes(axes: Sequence[GridAxis], speed: float | None):
@@ -96,7 +106,7 @@ def _split_axes(axes: Sequence[GridAxis], speed: float | None):
 
 def stability_map(gear: Gear, axes: Sequence[GridAxis], *, speed: float | None = None,
                   chunk: int = 200000, out: str | None = None, runner: Any = None,
-                  quiet: bool = True) -> xr.Dataset:
+                  quiet: bool = True, mapper: Mapper | None = None) -> xr.Dataset:
     """Least stable mode over a grid of speed and/or parameter axes.
 
     Parameters
@@ -110,6 +120,9 @@ def stability_map(gear: Gear, axes: Sequence[GridAxis], *, speed: float | None =
         Eigenvalue problems per task (about 200 bytes each in memory).
     out, runner, quiet
         As for :func:`shimmylab.sweeps.sweep` (resumable, distributable).
+    mapper : callable, optional
+        Turns axis values into parameter values (a study axis such as strut
+        height, which also moves the stiffnesses); default: axes are parameters.
 
     Returns
     -------
@@ -119,9 +132,11 @@ def stability_map(gear: Gear, axes: Sequence[GridAxis], *, speed: float | None =
     from .sweeps import check_grid_values, grid_points
 
     params, speeds = _split_axes(axes, speed)
-    if params:
+    if params and mapper is None:
         check_grid_values(gear, params)
     points = grid_points(params) if params else {}
+    if points and mapper is not None:
+        points = mapper(points)
     if not points:  # speed axis only: one parameter point
         name = gear.model.Parameters.names()[0]
         points = {name: np.array([gear.values()[name]])}
@@ -129,7 +144,7 @@ def stability_map(gear: Gear, axes: Sequence[GridAxis], *, speed: float | None =
     tasks = chunk_tasks(gear, points, per, speeds=speeds)
     spec = {"kind": "map", "model": gear.model.name, "options": gear.options,
             "base": gear.values(), "axes": [a.__dict__ for a in axes], "speed": speed,
-            "chunk": chunk}
+            "chunk": chunk, "mapper": repr(mapper)}
     parts = run_chunks(map_task, tasks, out=out, spec=spec, runner=runner, quiet=quiet,
                        label="map")
     shape = (*(a.count for a in params), speeds.size)
@@ -174,8 +189,10 @@ class BoundaryCurve:
 class _Plane:
     """A(V; p) on the plane of two axes, in coordinates scaled to [0, 1]."""
 
-    def __init__(self, gear: Gear, xaxis: GridAxis, yaxis: GridAxis, speed: float | None):
+    def __init__(self, gear: Gear, xaxis: GridAxis, yaxis: GridAxis, speed: float | None,
+                 mapper: Mapper | None = None):
         self.gear, self.names, self.speed = gear, (xaxis.name, yaxis.name), speed
+        self.mapper = mapper or dict
         self.lo = np.array([min(xaxis.start, xaxis.stop), min(yaxis.start, yaxis.stop)])
         self.span = np.array([abs(xaxis.stop - xaxis.start), abs(yaxis.stop - yaxis.start)])
         self.base = gear.values()
@@ -186,13 +203,14 @@ class _Plane:
     def eigs(self, u: np.ndarray) -> np.ndarray:
         """Eigenvalues at scaled points u (K, 2) -> (K, n)."""
         z = self.real(np.atleast_2d(u))
-        params = dict(self.base)
         speeds = np.full(len(z), self.speed if self.speed is not None else 0.0)
+        coords = {}
         for k, name in enumerate(self.names):
             if name == SPEED:
                 speeds = z[:, k]
             else:
-                params[name] = z[:, k]
+                coords[name] = z[:, k]
+        params = {**self.base, **self.mapper(coords)} if coords else dict(self.base)
         poly = self.gear.model.linear_coefficients(params, self.gear.options)
         if poly.batch == 1 and len(z) > 1:
             poly = poly.take(np.zeros(len(z), int))
@@ -266,8 +284,8 @@ def _exact_seeds(plane: _Plane, xaxis: GridAxis, yaxis: GridAxis, lines: int):
     k = names.index(SPEED)
     other, v = (yaxis, xaxis) if k == 0 else (xaxis, yaxis)
     values = np.linspace(other.start, other.stop, lines)
-    poly = plane.gear.model.linear_coefficients({**plane.base, other.name: values},
-                                                plane.gear.options)
+    poly = plane.gear.model.linear_coefficients(
+        {**plane.base, **plane.mapper({other.name: values})}, plane.gear.options)
     batch = critical_speeds_batch(poly, vmin=max(min(v.start, v.stop), 0.0),
                                   vmax=max(v.start, v.stop))
     for i, p in enumerate(values):
@@ -319,7 +337,7 @@ def _near(curve: np.ndarray, u: np.ndarray, tol: float) -> bool:
 
 def boundary_curves(gear: Gear, xaxis: GridAxis, yaxis: GridAxis, *,
                     speed: float | None = None, grid: xr.Dataset | None = None,
-                    lines: int = 25) -> list[BoundaryCurve]:
+                    lines: int = 25, mapper: Mapper | None = None) -> list[BoundaryCurve]:
     """Stability-boundary curves in the plane of two axes, by continuation.
 
     Parameters
@@ -335,12 +353,14 @@ def boundary_curves(gear: Gear, xaxis: GridAxis, yaxis: GridAxis, *,
     lines : int
         Parameter lines along which the exact V-crossings seed the
         continuation (when one axis is V).
+    mapper : callable, optional
+        As for :func:`stability_map`.
 
     Returns
     -------
     list of BoundaryCurve
     """
-    plane = _Plane(gear, xaxis, yaxis, speed)
+    plane = _Plane(gear, xaxis, yaxis, speed, mapper)
     curves: list[BoundaryCurve] = []
     traced: list[np.ndarray] = []
 

@@ -136,7 +136,8 @@ class _Dask:
 
 
 @contextlib.contextmanager
-def executor(*, scheduler: str | None = None, workers: int | None = None) -> Iterator[Any]:
+def executor(*, scheduler: str | None = None, workers: int | None = None,
+             connect_timeout: float = 10.0) -> Iterator[Any]:
     """Where chunks run: in-process, a local dask cluster, or an existing one.
 
     Parameters
@@ -145,6 +146,8 @@ def executor(*, scheduler: str | None = None, workers: int | None = None) -> Ite
         Address of a running dask.distributed scheduler (``tcp://host:8786``).
     workers : int, optional
         Start a local cluster of this many single-threaded worker processes.
+    connect_timeout : float
+        Seconds to wait for ``scheduler``.
     """
     if scheduler and workers:
         raise InputError("--scheduler and --workers: give one or the other")
@@ -159,7 +162,7 @@ def executor(*, scheduler: str | None = None, workers: int | None = None) -> Ite
         raise InputError("--scheduler/--workers need dask.distributed installed") from None
     if scheduler:
         try:
-            client = Client(scheduler, timeout=10)
+            client = Client(scheduler, timeout=connect_timeout)
         except (OSError, TimeoutError, ValueError) as exc:
             raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
         with client:
