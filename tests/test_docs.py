@@ -74,3 +74,22 @@ def test_readme_examples_are_current(capsys, tmp_path, monkeypatch):
                 assert g == pytest.approx(w, rel=1e-9, abs=1e-12), args
             else:
                 assert g == w, args
+
+
+def test_studies_md_numbers(table1):
+    from shimmylab.design import limit_value, margin
+    from shimmylab.studies import StudyAxis, sensitivity, strut_scaling, study_axes
+
+    text = (DOCS / "studies.md").read_text()
+    m = margin(table1, speed=100, required=1.2)
+    assert f"margin {m.margin:.3f} (pass)" in text
+    damper = limit_value(table1, StudyAxis("Csh", "Csh", "N m s/rad", 100, 0, 500),
+                         speed=100, margin_=1.2)
+    assert f"`Csh = {damper.value:.2f} N m s/rad`" in text
+    s = strut_scaling(table1)
+    strut = limit_value(table1, StudyAxis("Lg", "Lg", "m", 0.5, 0.125, 2.0, scaling=s),
+                        speed=100, margin_=1.2, kind="maximum")
+    assert f"`Lg = {strut.value:.4f} m`" in text
+    assert f"`E = {s.E / 1e9:.3f} GPa`" in text and f"`G = {s.G / 1e9:.3f} GPa`" in text
+    lg = next(a for a in study_axes(table1) if a.name == "Lg")
+    assert f"elasticity +{sensitivity(table1, lg)['elasticity']:.2f}" in text
