@@ -215,7 +215,7 @@ def test_study_cli(capsys, tmp_path):
                           "--map-speeds", "21", "--quiet")
     assert code == 0, err
     files = {p.name for p in (tmp_path / "s").iterdir()}
-    for name in ("Lg", "slenderness", "Ks", "Ktheta", "Cs", "Ctheta", "H1", "Csh"):
+    for name in ("Lg", "slenderness", "Ks", "Ktheta", "Cs", "Ctheta", "zeta", "H1", "Csh"):
         assert f"study-{name}.png" in files and f"study-{name}.nc" in files
     assert {"summary.csv", "summary.md", "map-V-Lg.png", "map-V-Csh.png"} <= files
     rows = list(csv.DictReader((tmp_path / "s" / "summary.csv").open()))

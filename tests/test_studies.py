@@ -71,10 +71,18 @@ def test_one_parameter_study_equals_pointwise(table1):
         critical_speeds(table1).critical_speed_m_s)  # the nominal point is the given gear
 
 
-@pytest.mark.parametrize("name", ["Lg", "slenderness", "Ks", "Ktheta", "H1", "Csh"])
+def test_zeta_axis_uses_eqs_8_and_10(table1):
+    axis = next(a for a in study_axes(table1) if a.name == "zeta")
+    moved = axis.params(table1.values(), np.array([0.5]))
+    assert moved["Cs"][0] == pytest.approx(2 * 0.5 * np.sqrt(130600 * 15))
+    assert moved["Ctheta"][0] == pytest.approx(2 * 0.5 * np.sqrt(5400 * 1))
+
+
+@pytest.mark.parametrize("name", ["Lg", "slenderness", "Ks", "Ktheta", "zeta", "H1", "Csh"])
 def test_sensitivity_two_routes(table1, name):
     axis = next(a for a in study_axes(table1) if a.name == name)
-    s = sensitivity(table1, axis)
+    s = sensitivity(table1, axis, vmax=1000)  # zeta = 0.5: 538 m/s
+    assert np.isfinite(s["derivative"])
     assert s["derivative"] == pytest.approx(s["derivative_fd"], rel=1e-5)
 
 

@@ -141,6 +141,10 @@ class StudyAxis:
         if self.scaling is not None and set(out) & {"Lg", "d"}:
             p = {**base, **out}
             out.update(self.scaling(p) if "E" not in base else {})
+        if self.name == "zeta" and self.scaling is not None and "E" not in base:
+            # the paper's damping route, eqs. (8) and (10), with the given stiffnesses
+            out["Cs"] = 2 * values * np.sqrt(base["Ks"] * base["m"])
+            out["Ctheta"] = 2 * values * np.sqrt(base["Ktheta"] * base["I"])
         return out
 
     def note(self) -> str:
@@ -148,7 +152,9 @@ class StudyAxis:
         moved = {"Lg": "Ks, Cs, Ktheta, Ctheta (eqs. 7-10) and Keff, Ceff (eq. 1)",
                  "slenderness": "d = Lg/slenderness, and with it Ks, Cs, Ktheta, Ctheta "
                                 "(eqs. 7-10)",
-                 "H1": "Keff, Ceff (eq. 1)"}
+                 "H1": "Keff, Ceff (eq. 1)",
+                 "zeta": "Cs = 2 zeta sqrt(Ks m) and Ctheta = 2 zeta sqrt(Ktheta I) (eqs. 8, 10); "
+                         "at Table 1's zeta = 0.5 these are not Table 1's Cs, Ctheta"}
         text = moved.get(self.name, "")
         if self.scaling is not None and self.name in ("Lg", "slenderness"):
             text += "; " + self.scaling.describe()
@@ -175,8 +181,8 @@ def study_axes(gear: Gear, *, count: int = 61) -> list[StudyAxis]:
     """The axes of the paper's study for the seed model; every parameter otherwise.
 
     Seed model: strut height Lg, slenderness Lg/d, bending stiffness Ks,
-    torsional stiffness Ktheta, strut damping Cs and Ctheta, brace position
-    H1, damper damping Csh. Other models: every parameter with a positive
+    torsional stiffness Ktheta, strut damping Cs and Ctheta, the damping ratio
+    zeta (Cs and Ctheta by eqs. 8, 10), brace position H1, damper damping Csh. Other models: every parameter with a positive
     nominal value, from half to twice the nominal (log-spaced).
     """
     p = gear.values()
@@ -200,6 +206,8 @@ def study_axes(gear: Gear, *, count: int = 61) -> list[StudyAxis]:
                   max(2 * cs_ref, 4 * p["Cs"]), count),
         StudyAxis("Ctheta", "torsional damping Ctheta", "N m s/rad", p["Ctheta"], 0.0,
                   max(2 * ct_ref, 4 * p["Ctheta"]), count),
+        StudyAxis("zeta", "strut damping ratio zeta (eqs. 8, 10)", "-", p["zeta"], 0.0,
+                  max(p["zeta"], 0.05), count, s),
         StudyAxis("H1", "brace/damper position H1", "m", p["H1"], 0.0, p["Lg"], count),
         StudyAxis("Csh", "shimmy damper damping Csh", "N m s/rad", p["Csh"], 0.0,
                   max(3 * p["Csh"], 1.0), count),
