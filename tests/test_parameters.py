@@ -19,7 +19,7 @@ SEED_NAMES = "m R delta zeta H H1 Lg d L Lcg I Ks Cs Ktheta Ctheta K1 C1 KDelta 
 
 
 def test_parameter_names_are_the_papers():
-    assert Xiao2025Parameters.names() == [*SEED_NAMES, "E", "G"]
+    assert Xiao2025Parameters.names() == [*SEED_NAMES, "E", "G", "Fmax", "Cq", "Tc", "b"]
     assert Xiao2025Parameters.required_names() == SEED_NAMES
 
 
@@ -30,7 +30,8 @@ def test_presets_ship():
 def test_table1_preset_is_verbatim(table1):
     assert table1.values() == pytest.approx(TABLE1, rel=0, abs=0)
     assert table1.assumed == {}
-    assert table1.options == {"tire": "point"}
+    assert table1.options == {"tire": "point", "geometry": "exact", "force": "linear",
+                              "damper": "linear"}
 
 
 def test_table2_preset_is_verbatim_and_marks_assumptions():

@@ -310,6 +310,10 @@ def load_source(source: str | None = None, *, sets: Iterable[str] = (),
         overrides[name] = values[name] = parse_number(raw, what=f"--set {name}")
     where = label if not overrides else f"{label} (with --set)"
     parameters = validate_parameters(model.Parameters, values, where=where)
+    try:
+        model.check(parameters.values(), opts)
+    except ValueError as exc:
+        raise InputError(f"{where}: {exc}") from None
     return Gear(model=model, parameters=parameters, options=opts, source=label,
                 title=str(data.get("title", "")), reference=str(data.get("reference", "")),
                 assumed=dict(assumed), overrides=overrides)

@@ -182,8 +182,9 @@ def study_axes(gear: Gear, *, count: int = 61) -> list[StudyAxis]:
 
     Seed model: strut height Lg, slenderness Lg/d, bending stiffness Ks,
     torsional stiffness Ktheta, strut damping Cs and Ctheta, the damping ratio
-    zeta (Cs and Ctheta by eqs. 8, 10), brace position H1, damper damping Csh. Other models: every parameter with a positive
-    nominal value, from half to twice the nominal (log-spaced).
+    zeta (Cs and Ctheta by eqs. 8, 10), brace position H1, damper damping Csh.
+    Other models: every parameter with a positive nominal value, from half to
+    twice the nominal (log-spaced).
     """
     p = gear.values()
     units = gear.model.Parameters.unit

@@ -58,6 +58,9 @@ class SymbolicSystem:
     equilibrium : tuple of str
         States whose equilibrium value may be nonzero (found by Newton's method
         on ``F = 0``); every other state is zero at the equilibrium.
+    ground : sympy.Symbol, optional
+        Lateral velocity of the runway under the tire [m/s], a time input for
+        simulations (runway unevenness); zero in every stability analysis.
     """
 
     states: tuple[sp.Symbol, ...]
@@ -66,6 +69,12 @@ class SymbolicSystem:
     mass: sp.Matrix
     force: sp.Matrix
     equilibrium: tuple[str, ...] = ()
+    ground: sp.Symbol | None = None
+
+    @cached_property
+    def autonomous(self) -> sp.Matrix:
+        """F with the runway input set to zero (the system stability is about)."""
+        return self.force if self.ground is None else self.force.subs(self.ground, 0)
 
     @cached_property
     def equilibrium_symbols(self) -> tuple[sp.Symbol, ...]:
@@ -75,7 +84,7 @@ class SymbolicSystem:
     @cached_property
     def jacobian_full(self) -> sp.Matrix:
         """dF/dx as a function of the states."""
-        return self.force.jacobian(self.states)
+        return self.autonomous.jacobian(self.states)
 
     @cached_property
     def jacobian(self) -> sp.Matrix:
@@ -193,6 +202,19 @@ class Model(ABC):
         """Derived quantities to report: name -> (value, unit, how it is obtained)."""
         return {}
 
+    #: (option, value) -> parameters that option needs
+    needs: ClassVar[dict[tuple[str, str], tuple[str, ...]]] = {}
+
+    def check(self, p: Mapping[str, Any], options: Mapping[str, str]) -> None:
+        """Raise ValueError if an option needs a parameter that is not given."""
+        for (name, value), required in self.needs.items():
+            if options.get(name) == value:
+                for r in required:
+                    if p.get(r) is None:
+                        raise ValueError(f"option {name} = {value} needs parameter '{r}' "
+                                         f"[{self.Parameters.unit(r)}]: "
+                                         f"{self.Parameters.description(r)}")
+
     def consistency(self, p: Mapping[str, Any]) -> list[tuple[str, float, float, str]]:
         """Given values against the source's own formulas: (name, given, formula, how)."""
         return []
@@ -222,7 +244,7 @@ class Model(ABC):
         if key not in cache:
             system = self._system(options)
             args = [*system.states, system.speed, *system.quantities]
-            cache[key] = (_lambdify_entries(args, list(system.force)),
+            cache[key] = (_lambdify_entries(args, list(system.autonomous)),
                           _lambdify_entries(args, list(system.jacobian_full)))
         return cache[key]
 
@@ -306,26 +328,30 @@ class Model(ABC):
                   for k, f in funcs.items()}
         return PolyMatrix(coeffs)
 
-    def vector_field(self, x: np.ndarray, speed: float, params: Mapping[str, Any],
-                     options: Mapping[str, str]) -> np.ndarray:
+    def vector_field(self, x: np.ndarray, speed: Any, params: Mapping[str, Any],
+                     options: Mapping[str, str], ground: Any = 0.0) -> np.ndarray:
         """The model's vector field ``x_dot = E^-1 F(x; p, V)``.
 
         Parameters
         ----------
         x : ndarray, shape (n,) or (n, M)
             State(s), in the order of :attr:`state_names`, SI units.
-        speed : float
+        speed : float or ndarray (M,)
             Forward speed V [m/s].
         params : mapping
-            Parameter values (SI).
+            Parameter values (SI), one set.
         options : mapping
             Model options.
+        ground : float or ndarray (M,)
+            Lateral velocity of the runway under the tire [m/s] (models with a
+            ``ground`` input; ignored otherwise).
         """
         key = ("field", tuple(sorted(options.items())))
         cache = self._cache()
         system = self._system(options)
         if key not in cache:
-            args = [*system.states, system.speed, *system.quantities]
+            g = [system.ground] if system.ground is not None else [sp.Dummy("g")]
+            args = [*system.states, system.speed, *system.quantities, *g]
             cache[key] = (sp.lambdify(args, list(system.force), modules="numpy", cse=True),
                           sp.lambdify(list(system.quantities), system.mass, modules="numpy"))
         force, mass = cache[key]
@@ -335,7 +361,7 @@ class Model(ABC):
         values = [float(v[0]) for v in values]
         x = np.asarray(x, dtype=float)
         f = np.array([np.broadcast_to(np.asarray(c, dtype=float), x.shape[1:])
-                      for c in force(*x, speed, *values)])
+                      for c in force(*x, speed, *values, ground)])
         return np.linalg.solve(np.asarray(mass(*values), dtype=float), f)
 
     def charpoly_coefficients(self, options: Mapping[str, str]):

@@ -39,6 +39,10 @@ from ..parameters import ParameterSet, param
 from .base import Model, SymbolicSystem
 
 TIRES = ("point", "stretched-string")
+#: smoothing of the non-smooth damper laws (see docs/simulation.md)
+QUADRATIC_EPS = 1e-3   # rad/s: T = Cq w sqrt(w^2 + eps^2)
+COULOMB_EPS = 1e-2     # rad/s: T = Tc tanh(w / eps)
+FREEPLAY_EPS = 1e-2    # fraction of b: dead zone rounded over eps*b
 
 
 class Xiao2025Parameters(ParameterSet):
@@ -75,6 +79,14 @@ class Xiao2025Parameters(ParameterSet):
     Csh: float = param("N m s/rad", "Shimmy damper damping", ge=0)
     E: float | None = param("Pa", "Elastic modulus of the strut (optional, eqs. 7-8)", None, gt=0)
     G: float | None = param("Pa", "Shear modulus of the strut (optional, eqs. 9-10)", None, gt=0)
+    Fmax: float | None = param("N", "Saturation lateral tire force (option force = saturated)",
+                               None, gt=0)
+    Cq: float | None = param("N m s^2/rad^2", "Quadratic damper coefficient (damper = quadratic)",
+                             None, ge=0)
+    Tc: float | None = param("N m", "Coulomb friction torque of the damper (damper = coulomb)",
+                             None, ge=0)
+    b: float | None = param("rad", "Freeplay half-width in torsion (damper = freeplay)", None,
+                            gt=0)
 
     @model_validator(mode="after")
     def _check(self) -> Xiao2025Parameters:
@@ -113,7 +125,15 @@ class Xiao2025(Model):
     Parameters = Xiao2025Parameters
     state_names = ("y", "theta", "Delta", "y_dot", "theta_dot")
     state_units = ("m", "rad", "m", "m/s", "rad/s")
-    options: ClassVar[dict[str, tuple[str, ...]]] = {"tire": TIRES}
+    options: ClassVar[dict[str, tuple[str, ...]]] = {
+        "tire": TIRES,
+        "geometry": ("exact", "small-angle"),
+        "force": ("linear", "saturated"),
+        "damper": ("linear", "quadratic", "coulomb", "freeplay"),
+    }
+    needs: ClassVar[dict[tuple[str, str], tuple[str, ...]]] = {
+        ("force", "saturated"): ("Fmax",), ("damper", "quadratic"): ("Cq",),
+        ("damper", "coulomb"): ("Tc",), ("damper", "freeplay"): ("b",)}
 
     def strut(self, p: Mapping[str, Any]) -> dict[str, Any]:
         """Ks, Cs, Ktheta, Ctheta in use: eqs. (7)-(10) if E and G are given, else as given."""
@@ -132,6 +152,7 @@ class Xiao2025(Model):
             "Leff": p["L"] + p["R"] * np.tan(p["delta"]),
             "KDelta": p["KDelta"], "CDelta": p["CDelta"],
             "Kphi": p["Kphi"], "Cphi": p["Cphi"], "sigma": p["sigma"],
+            **{k: p[k] if p.get(k) is not None else np.nan for k in ("Fmax", "Cq", "Tc", "b")},
         }
 
     def derived(self, p: Mapping[str, Any]) -> dict[str, tuple[Any, str, str]]:
@@ -177,24 +198,43 @@ class Xiao2025(Model):
         return rows
 
     def equations(self, options: Mapping[str, str]) -> SymbolicSystem:
-        y, th, dl, yd, thd, v = sp.symbols("y theta Delta y_dot theta_dot V", real=True)
+        y, th, dl, yd, thd, v, ug = sp.symbols("y theta Delta y_dot theta_dot V u_g", real=True)
         names = ("m", "I", "Lcg", "Ks1", "Cs1", "Ktheta", "Ctheta", "Csh", "Leff",
                  "KDelta", "CDelta", "Kphi", "Cphi", "sigma")
         q = dict(zip(names, sp.symbols(names, real=True), strict=True))
-        # eq. (6): tire deformation rate; the relaxation term is the tire option
-        delta_rate = v * th + yd + q["Leff"] * thd
+        extra = {n: sp.Symbol(n, positive=True) for n in ("Fmax", "Cq", "Tc", "b")}
+        exact = options.get("geometry", "exact") == "exact"
+        sin, cos = (sp.sin(th), sp.cos(th)) if exact else (th, 1)
+        # eq. (6): tire deformation rate (u_g: lateral runway velocity under the tire);
+        # geometry "exact" keeps sin/cos of the torsion angle, "small-angle" is as printed
+        delta_rate = v * sin + yd + q["Leff"] * thd * cos - ug
         if options.get("tire", "point") == "stretched-string":
             delta_rate -= v / q["sigma"] * dl
         fn = q["KDelta"] * dl + q["CDelta"] * delta_rate
+        if options.get("force", "linear") == "saturated":
+            fn = extra["Fmax"] * sp.tanh(fn / extra["Fmax"])
         mn = (q["Kphi"] * dl + q["Cphi"] * delta_rate) / q["sigma"]
+        damper = options.get("damper", "linear")
+        spring = q["Ktheta"] * th
+        if damper == "quadratic":
+            torque = extra["Cq"] * thd * sp.sqrt(thd ** 2 + QUADRATIC_EPS ** 2)
+        elif damper == "coulomb":
+            torque = extra["Tc"] * sp.tanh(thd / COULOMB_EPS)
+        else:
+            torque = q["Csh"] * thd
+        if damper == "freeplay":
+            b, eps = extra["b"], FREEPLAY_EPS * extra["b"]
+            dead = (sp.sqrt((th - b) ** 2 + eps ** 2) - sp.sqrt((th + b) ** 2 + eps ** 2)) / 2 + th
+            spring = q["Ktheta"] * dead
         force = sp.Matrix([
             yd,
             thd,
             delta_rate,
-            -q["Cs1"] * yd - q["Ks1"] * y - fn,                                      # (4)
-            -(q["Ctheta"] + q["Csh"]) * thd - q["Ktheta"] * th - q["Leff"] * fn - mn,  # (5)
+            -q["Cs1"] * yd - q["Ks1"] * y - fn,                                         # (4)
+            -q["Ctheta"] * thd - torque - spring - q["Leff"] * cos * fn - mn,            # (5)
         ])
         mass = sp.diag(1, 1, 1, sp.Matrix([[q["m"], q["m"] * q["Lcg"]],
                                             [q["m"] * q["Lcg"], q["I"]]]))
+        used = [s for s in extra.values() if force.has(s)]
         return SymbolicSystem(states=(y, th, dl, yd, thd), speed=v,
-                              quantities=tuple(q.values()), mass=mass, force=force)
+                              quantities=(*q.values(), *used), mass=mass, force=force, ground=ug)
