@@ -42,7 +42,7 @@ JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on 
 
 
 def _console() -> Console:
-    return Console(width=100 if not sys.stdout.isatty() else None, highlight=False, markup=False,
+    return Console(width=120 if not sys.stdout.isatty() else None, highlight=False, markup=False,
                    soft_wrap=True)
 
 
@@ -69,11 +69,11 @@ def _equilibrium(gear: Gear, eq: dict[str, float]) -> str | None:
 def _crossing_table(result) -> Table:
     table = Table(box=box.MARKDOWN)
     for col in ("speed [m/s]", "frequency [Hz]", "direction", "kind", "dRe/dV [1/m]",
-                "unstable after"):
-        table.add_column(col, justify="right" if col != "direction" else "left")
+                "unstable after", "criticality"):
+        table.add_column(col, justify="left" if col in ("direction", "criticality") else "right")
     for c in result.crossings:
         table.add_row(f"{c.speed_m_s:.4f}", f"{c.frequency_hz:.4f}", c.direction, c.kind,
-                      f"{c.slope_1_m:.4g}", str(c.unstable_after))
+                      f"{c.slope_1_m:.4g}", str(c.unstable_after), c.criticality or "-")
     return table
 
 
@@ -571,6 +571,127 @@ def design_strut(source: SourceArg = None, speed: SpeedReq = ..., margin_: Margi
     axis = StudyAxis("Lg", "strut height Lg", "m", lg, lo, hi, scaling=scaling)
     _limit_report(gear, limit_value(gear, axis, speed=speed, margin_=margin_, kind="maximum",
                                     vmin=vmin), json_)
+
+
+def _assignments(texts: list[str] | None, option: str) -> dict[str, float]:
+    from .parameters import parse_number
+
+    out = {}
+    for text in texts or []:
+        name, raw = parse_assignment(text, option=option)
+        out[name] = parse_number(raw, what=f"{option} {name}")
+    return out
+
+
+@app.command()
+def simulate(source: SourceArg = None,
+             speed: Annotated[float, typer.Option("--speed", help="Forward speed [m/s].")] = ...,
+             t_end: Annotated[float, typer.Option("--t-end", help="Duration [s].")] = 5.0,
+             dt: Annotated[float | None, typer.Option(
+                 "--dt", help="Output interval [s] (default: 1/40 period).")] = None,
+             x0: Annotated[list[str] | None, typer.Option(
+                 "--x0", help="Initial offset from equilibrium, STATE=VALUE (SI).")] = None,
+             impulse: Annotated[list[str] | None, typer.Option(
+                 "--impulse", help="Jump of a state at t = 0, STATE=VALUE (SI).")] = None,
+             runway: Annotated[str | None, typer.Option(
+                 "--runway", help="Lateral runway input sine:AMP:WAVELENGTH or "
+                                  "bump:AMP:LENGTH [m].")] = None,
+             out: Annotated[str | None, typer.Option("--out", help="CSV of t and states.")] = None,
+             plot: Annotated[str | None, typer.Option("--plot", help="PNG figure.")] = None,
+             set_: SetOpt = None, tire: TireOpt = None, option: OptionOpt = None,
+             json_: JsonOpt = False) -> None:
+    """Time response of the nonlinear model at one speed."""
+    from .simulation import parse_runway
+    from .simulation import simulate as run_simulation
+
+    for name, path, ext in (("--out", out, ".csv"), ("--plot", plot, ".png")):
+        if path and not path.lower().endswith(ext):
+            raise InputError(f"{name} {path}: use a {ext} file")
+    gear = _gear(source, set_, tire, option)
+    result = run_simulation(gear, speed=speed, t_end=t_end, dt=dt,
+                            x0=_assignments(x0, "--x0"),
+                            impulse=_assignments(impulse, "--impulse"),
+                            runway=parse_runway(runway) if runway else None)
+    if out:
+        import csv
+
+        from ._io import atomic_path
+
+        with atomic_path(out) as tmp, open(tmp, "w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(["t", *gear.model.state_names])
+            writer.writerows(result.rows())
+    if plot:
+        from .plots import time_history_figure
+
+        time_history_figure(gear, result, plot)
+    summary = {"model": gear.model.name, "source": gear.source, "speed_m_s": speed,
+               **result.summary,
+               "units": dict(zip(gear.model.state_names, gear.model.state_units, strict=True))}
+    if json_:
+        print(json.dumps(summary, indent=2))
+        return
+    s = result.summary
+    line = f"{gear.title or gear.source} at V = {speed:g} m/s: {s['status']}"
+    if s["growth_rate_1_s"] is not None:
+        line += f", growth rate {s['growth_rate_1_s']:.4g} 1/s"
+    if s["frequency_hz"] is not None:
+        line += f", frequency {s['frequency_hz']:.4g} Hz"
+    if s["diverged_at_s"] is not None:
+        line += f" (stopped at t = {s['diverged_at_s']:.4g} s)"
+    print(line)
+    units = dict(zip(gear.model.state_names, gear.model.state_units, strict=True))
+    print("amplitude (last fifth): " + ", ".join(f"{k} {v:.4g} {units[k]}"
+                                                 for k, v in s["amplitude"].items()))
+
+
+@app.command()
+def bifurcation(source: SourceArg = None,
+                param: Annotated[str, typer.Option(
+                    "--param", help="Continuation parameter (V: speed).")] = "V",
+                range_: Annotated[str | None, typer.Option(
+                    "--range", help="START:STOP of the parameter.")] = None,
+                out: Annotated[str | None, typer.Option(
+                    "--out", help="Output file: .nc or .csv.")] = None,
+                plot: Annotated[str | None, typer.Option("--plot", help="PNG figure.")] = None,
+                amplitude_max: Annotated[float, typer.Option(
+                    "--amplitude-max", help="Largest torsion amplitude to follow [rad].")] = 0.3,
+                steps: Annotated[int, typer.Option("--steps", help="Orbits per branch.")] = 60,
+                set_: SetOpt = None, tire: TireOpt = None, option: OptionOpt = None) -> None:
+    """Limit cycles against speed: branches from every Hopf point, with stability."""
+    from .nonlinear import bifurcation_dataset
+    from .sweeps import check_output_path, write_dataset
+
+    if param != "V":
+        raise InputError(f"--param {param}: only V (the speed) is supported; for other "
+                         "parameters use --set and repeat")
+    if not out:
+        raise InputError("--out: an output file (.nc or .csv) is required")
+    check_output_path(out)
+    if plot and not plot.lower().endswith(".png"):
+        raise InputError(f"--plot {plot}: use a .png file")
+    if steps < 2 or not amplitude_max > 0:
+        raise InputError("--steps/--amplitude-max: at least 2 steps, a positive amplitude")
+    gear = _gear(source, set_, tire, option)
+    vmin, vmax = _range(range_, gear.model.speed_range)
+    from .stability import speed_range
+
+    vmin, vmax = speed_range(gear, vmin, vmax)
+    ds, branches, result = bifurcation_dataset(gear, vmin=vmin, vmax=vmax,
+                                               amplitude_max=amplitude_max, steps=steps)
+    write_dataset(ds, out)
+    if plot:
+        from .plots import bifurcation_figure
+
+        bifurcation_figure(gear, result, branches, plot)
+    hopf = sum(c.kind == "hopf" for c in result.crossings)
+    print(f"{out}: {len(branches)} branch(es) from {hopf} Hopf point(s) in {vmin:g}-{vmax:g} m/s")
+    for b in branches:
+        kind = "stable" if b.stable.all() else ("unstable" if not b.stable.any() else "mixed")
+        print(f"  from V = {b.hopf_speed_m_s:.4f} m/s: {len(b.speed)} orbits, {kind}, "
+              f"{b.state} amplitude up to {b.amplitude.max() if b.amplitude.size else 0:.4g}"
+              f" rad, speeds {b.speed.min() if b.speed.size else 0:.4g}-"
+              f"{b.speed.max() if b.speed.size else 0:.4g} m/s, folds: {len(b.folds)}")
 
 
 @app.command("presets")

@@ -80,6 +80,12 @@ class Crossing:
         ``d Re(lambda)/dV`` at the crossing [1/m].
     unstable_after : int
         Number of eigenvalues with positive real part just above the crossing.
+    criticality : {"supercritical", "subcritical"} or None
+        Of a Hopf crossing, from the sign of the first Lyapunov coefficient
+        (:mod:`shimmylab.nonlinear`); None for divergence crossings, for
+        models without nonlinear terms, and from the batch engine.
+    lyapunov_coefficient : float or None
+        The first Lyapunov coefficient l1 (normalisation <q, q> = 1).
     """
 
     speed_m_s: float
@@ -88,6 +94,8 @@ class Crossing:
     kind: str
     slope_1_m: float
     unstable_after: int
+    criticality: str | None = None
+    lyapunov_coefficient: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict of the fields."""
@@ -676,7 +684,8 @@ def speed_range(gear: Gear, vmin: float | None = None,
 
 
 def critical_speeds(gear: Gear, *, vmin: float | None = None, vmax: float | None = None,
-                    method: Method = "bialternate") -> CriticalSpeedResult:
+                    method: Method = "bialternate",
+                    nonlinear: bool = True) -> CriticalSpeedResult:
     """Every stability-boundary crossing of one gear in ``(vmin, vmax]``.
 
     Parameters
@@ -688,6 +697,8 @@ def critical_speeds(gear: Gear, *, vmin: float | None = None, vmax: float | None
         (``Model.speed_range``).
     method : {"bialternate", "hurwitz", "general"}
         Route to the crossing speeds.
+    nonlinear : bool
+        Also classify each Hopf crossing (first Lyapunov coefficient).
 
     Returns
     -------
@@ -706,10 +717,19 @@ def critical_speeds(gear: Gear, *, vmin: float | None = None, vmax: float | None
                 if method == "hurwitz" else None)
     batch = critical_speeds_batch(poly, vmin=vmin, vmax=vmax, method=method, charpoly=charpoly)
     crit = batch.critical_speed[0]
+    crossings = batch.crossings(0)
+    if nonlinear:
+        from dataclasses import replace
+
+        from .nonlinear import criticality
+
+        crossings = [replace(c, **dict(zip(("criticality", "lyapunov_coefficient"),
+                                           criticality(gear, c.speed_m_s), strict=True)))
+                     if c.kind == "hopf" else c for c in crossings]
     return CriticalSpeedResult(
         model=gear.model.name, source=gear.source, options=dict(gear.options),
         speed_range_m_s=(float(vmin), float(vmax)),
-        stable_at_vmin=bool(batch.stable_at_vmin[0]), crossings=batch.crossings(0),
+        stable_at_vmin=bool(batch.stable_at_vmin[0]), crossings=crossings,
         critical_speed_m_s=None if np.isnan(crit) else float(crit),
         critical_frequency_hz=None if np.isnan(crit) else float(batch.critical_frequency[0]),
         method=method, equilibrium=equilibrium(gear))

@@ -81,8 +81,10 @@ def lateral_force(law: str, alpha: sp.Expr, fz: sp.Expr, c_f: sp.Expr,
     if law == "saturated":
         if alpha_sat is None:
             raise ValueError("the saturated law needs alpha_sat")
-        return sp.Piecewise((c_f * fz * alpha, sp.Abs(alpha) <= alpha_sat),
-                            (c_f * fz * alpha_sat * sp.sign(alpha), True))
+        # three branches (not sign(alpha)), so every derivative is an ordinary function
+        return sp.Piecewise((-c_f * fz * alpha_sat, alpha < -alpha_sat),
+                            (c_f * fz * alpha_sat, alpha > alpha_sat),
+                            (c_f * fz * alpha, True))
     if law == "magic":
         shape = sp.atan(_MAGIC_B * sp.tan(alpha))
         return fz * c_f / _MAGIC_B * shape * sp.cos(_MAGIC_C * shape)

@@ -328,6 +328,30 @@ class Model(ABC):
                   for k, f in funcs.items()}
         return PolyMatrix(coeffs)
 
+    def field_function(self, params: Mapping[str, Any], options: Mapping[str, str]):
+        """A fast ``f(x, speed, ground) -> x_dot`` for one parameter set.
+
+        The quantities and the inverse mass matrix are computed once; ``x`` may be
+        (n,) or (n, M) with ``speed`` and ``ground`` scalars or (M,) arrays.
+        """
+        key = ("field", tuple(sorted(options.items())))
+        system = self._system(options)
+        self.vector_field(np.zeros(len(system.states)), 1.0, params, options)  # compile
+        force, mass = self._cache()[key]
+        values, batch = self._quantity_values(params, system)
+        if batch != 1:
+            raise ValueError("field_function takes one parameter set")
+        values = [float(v[0]) for v in values]
+        inv = np.linalg.inv(np.asarray(mass(*values), dtype=float))
+
+        def f(x: np.ndarray, speed: Any, ground: Any = 0.0) -> np.ndarray:
+            rows = force(*x, speed, *values, ground)
+            shape = np.shape(x)[1:]
+            return inv @ np.array([np.broadcast_to(np.asarray(r, dtype=float), shape)
+                                   for r in rows])
+
+        return f
+
     def vector_field(self, x: np.ndarray, speed: Any, params: Mapping[str, Any],
                      options: Mapping[str, str], ground: Any = 0.0) -> np.ndarray:
         """The model's vector field ``x_dot = E^-1 F(x; p, V)``.
