@@ -260,3 +260,53 @@ def test_bad_input_new_commands(capsys, tmp_path, args, fragment):
     assert code == 2 and out == "" and err.count("\n") == 1, err
     assert fragment in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_simulate_cli(capsys, tmp_path):
+    out, fig = tmp_path / "run.csv", tmp_path / "run.png"
+    code, text, err = cli(capsys, "simulate", "--speed", "160", "--t-end", "2", "--out",
+                          str(out), "--plot", str(fig), "--json")
+    assert code == 0, err
+    data = json.loads(text)
+    assert data["status"] == "growing" and data["growth_rate_1_s"] > 0
+    assert set(data["amplitude"]) == {"y", "theta", "Delta", "y_dot", "theta_dot"}
+    rows = list(csv.reader(out.open()))
+    assert rows[0] == ["t", "y", "theta", "Delta", "y_dot", "theta_dot"]
+    assert float(rows[1][2]) == 0.01  # default disturbance: 0.01 rad of torsion
+    assert fig.read_bytes()[:4] == b"\x89PNG"
+    code, text, _ = cli(capsys, "simulate", "--speed", "200", "--t-end", "100",
+                        "--option", "geometry=small-angle", "--json")
+    data = json.loads(text)
+    assert data["status"] == "diverged" and data["diverged_at_s"] < 100
+
+
+def test_bifurcation_cli(capsys, tmp_path):
+    out, fig = tmp_path / "b.csv", tmp_path / "b.png"
+    code, text, err = cli(capsys, "bifurcation", "thota-5dof", "--range", "5:14", "--out",
+                          str(out), "--plot", str(fig), "--steps", "25",
+                          "--amplitude-max", "0.1")
+    assert code == 0, err
+    rows = list(csv.DictReader(out.open()))
+    assert {"branch", "speed_m_s", "amplitude_rad", "frequency_hz", "stable"} <= set(rows[0])
+    assert all(r["stable"] == "true" for r in rows)
+    assert min(float(r["speed_m_s"]) for r in rows) == pytest.approx(9.7083, abs=1e-3)
+    assert fig.read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["simulate"], "--speed"),
+    (["simulate", "--speed", "50", "--t-end", "0"], "--t-end"),
+    (["simulate", "--speed", "50", "--x0", "thetaa=1"], "thetaa"),
+    (["simulate", "--speed", "50", "--runway", "saw:1:2"], "--runway"),
+    (["simulate", "--speed", "50", "--dt", "1e-9", "--t-end", "100"], "rows"),
+    (["simulate", "--speed", "50", "--out", "OUT.txt"], "--out"),
+    (["simulate", "--speed", "50", "--option", "damper=quadratic"], "needs parameter 'Cq'"),
+    (["bifurcation", "--param", "Csh", "--out", "OUT.nc"], "--param"),
+    (["bifurcation", "--range", "9:1", "--out", "OUT.nc"], "--range"),
+])
+def test_bad_input_simulation_commands(capsys, tmp_path, args, fragment):
+    args = [a.replace("OUT", str(tmp_path / "out")) for a in args]
+    code, out, err = cli(capsys, *args)
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert fragment in err
+    assert list(tmp_path.iterdir()) == []

@@ -384,9 +384,13 @@ def continue_orbits(gear: Gear, hopf_speed: float, *, amplitude_max: float = 0.3
                 continue
             znew, mult, sol = res
             peak = float(np.max(np.abs(sol.y[k] - eq[k])))
+            largest = max(f[5] for f in found)
+            if peak < 0.5 * amplitude_min or (largest > 100 * amplitude_min and
+                                              peak < 0.02 * largest):
+                break  # back at the equilibrium: the branch ends at another Hopf point
             found.append((peak, znew[:n], znew[n], znew[n + 1], mult, peak))
             z.append(znew)
-            h = min(1.6 * h, 0.15)  # weighted units: 0.15 of amplitude_max, of period...
+            h = min(2.0 * h, 0.3)  # weighted units: 0.3 of amplitude_max, of the period, ...
             v = znew[n + 1]
             if peak > amplitude_max or (speed_range is not None and
                                         not speed_range[0] <= v <= speed_range[1]):
@@ -441,8 +445,8 @@ def brute_force_cycles(gear: Gear, speeds: np.ndarray, amplitudes: np.ndarray, *
     Returns
     -------
     dict
-        ``amplitude`` (len(speeds), len(amplitudes)) [rad], ``frequency`` [Hz],
-        ``diverged`` (bool).
+        ``amplitude`` (len(speeds), len(amplitudes)) [rad; inf if the run
+        diverged], ``frequency`` [Hz], ``diverged`` (bool).
     """
     speeds, amplitudes = np.asarray(speeds, float), np.asarray(amplitudes, float)
     k = primary_state(gear)
@@ -461,13 +465,19 @@ def brute_force_cycles(gear: Gear, speeds: np.ndarray, amplitudes: np.ndarray, *
                                        atol=atol, limits=_limits(gear))
     n_tail = int(40 * tail)
     seg = out[-n_tail:, :, k] - eq[k]
-    amp = np.nanmax(np.abs(seg), axis=0)
+    finite = np.isfinite(diverged) | np.all(np.isnan(seg), axis=0)
+    amp = np.where(finite, np.inf, np.nanmax(np.where(np.isnan(seg), 0.0, np.abs(seg)), axis=0))
     start = np.abs(aa.ravel())
     amp = np.where(amp < 1e-3 * np.maximum(start, 1e-12), 0.0, amp)
-    # frequency from zero crossings in the tail
-    sign = np.signbit(seg)
-    crossings = np.sum(sign[1:] != sign[:-1], axis=0)
-    freq = crossings / 2 / (t_out[-1] - t_out[-n_tail])
+    # frequency from the interpolated times of the first and last zero crossings in the tail
+    tt = t_out[-n_tail:]
+    freq = np.full(seg.shape[1], np.nan)
+    for j in range(seg.shape[1]):
+        y = seg[:, j]
+        idx = np.nonzero(np.signbit(y[1:]) != np.signbit(y[:-1]))[0]
+        if len(idx) >= 3 and amp[j] > 0:
+            tc = tt[idx] - y[idx] * (tt[idx + 1] - tt[idx]) / (y[idx + 1] - y[idx])
+            freq[j] = (len(tc) - 1) / 2 / (tc[-1] - tc[0])
     shape = vv.shape
     return {"amplitude": amp.reshape(shape), "frequency": freq.reshape(shape),
             "diverged": np.isfinite(diverged).reshape(shape), "t_end": t_end}

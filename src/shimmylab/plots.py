@@ -172,8 +172,8 @@ def bifurcation_figure(gear: Gear, result, branches, path: str) -> None:
     state = branches[0].state if branches else "torsion"
     ax.set_xlabel("forward speed V [m/s]")
     ax.set_ylabel(f"limit-cycle amplitude of {state} [rad]")
-    ax.set_title(f"{gear.title or gear.source}: limit cycles (solid stable, dashed unstable;"
-                 " dots: Hopf points, squares: folds)", fontsize=8)
+    ax.set_title(f"{gear.title or gear.source}\nlimit cycles: solid stable, dashed unstable;"
+                 " dots Hopf points, squares folds", fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     with atomic_path(path) as tmp:
