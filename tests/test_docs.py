@@ -93,3 +93,20 @@ def test_studies_md_numbers(table1):
     assert f"`E = {s.E / 1e9:.3f} GPa`" in text and f"`G = {s.G / 1e9:.3f} GPa`" in text
     lg = next(a for a in study_axes(table1) if a.name == "Lg")
     assert f"elasticity +{sensitivity(table1, lg)['elasticity']:.2f}" in text
+
+
+def test_simulation_md_numbers(table1):
+    from shimmylab.nonlinear import lyapunov_coefficient
+    from shimmylab.simulation import simulate
+
+    text = (DOCS / "simulation.md").read_text()
+    for speed in (60, 67, 148, 155):
+        s = simulate(table1, speed=float(speed), t_end=5.0).summary
+        line = next(x for x in text.splitlines() if f"--speed {speed} " in x)
+        assert s["status"] in line
+        sigma = s["growth_rate_1_s"]
+        shown = f"{sigma:.2f}" if abs(sigma) > 1 else f"{sigma:.3f}"
+        assert shown.lstrip("-") in line and f"{s['frequency_hz']:.2f} Hz" in line
+    h = lyapunov_coefficient(load_source("xiao2025-table1", sets=["Tc=1"],
+                                         options={"damper": "coulomb"}), 151.6071896)
+    assert f"+{h.l1:.0f}" in text
