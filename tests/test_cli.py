@@ -301,7 +301,9 @@ def test_bifurcation_cli(capsys, tmp_path):
     (["simulate", "--speed", "50", "--dt", "1e-9", "--t-end", "100"], "rows"),
     (["simulate", "--speed", "50", "--out", "OUT.txt"], "--out"),
     (["simulate", "--speed", "50", "--option", "damper=quadratic"], "needs parameter 'Cq'"),
-    (["bifurcation", "--param", "Csh", "--out", "OUT.nc"], "--param"),
+    (["bifurcation", "--param", "Cshh", "--out", "OUT.nc"], "Cshh"),
+    (["bifurcation", "--param", "Csh", "--out", "OUT.nc"], "--speed"),
+    (["bifurcation", "--param", "Csh", "--speed", "100", "--out", "OUT.nc"], "--range"),
     (["bifurcation", "--range", "9:1", "--out", "OUT.nc"], "--range"),
 ])
 def test_bad_input_simulation_commands(capsys, tmp_path, args, fragment):

@@ -7,8 +7,12 @@ import numpy as np
 import pytest
 
 from shimmylab import critical_speeds, load_source
-from shimmylab.nonlinear import (brute_force_cycles, continue_orbits, locate_folds,
-                                 lyapunov_coefficient)
+from shimmylab.nonlinear import (
+    brute_force_cycles,
+    continue_orbits,
+    locate_folds,
+    lyapunov_coefficient,
+)
 
 
 def _l1_finite_differences(gear, speed, h3=2e-3):
@@ -114,3 +118,19 @@ def test_locate_folds():
     assert v == pytest.approx(50.0, abs=1e-12)
     assert a == pytest.approx(np.interp(0.13, s, amp), rel=1e-9)
     assert locate_folds(np.linspace(0, 1, 5), np.linspace(0, 1, 5)) == []
+
+
+def test_parameter_continuation_and_its_hopf_point():
+    """Limit cycles against the vertical load at 20 m/s (Thota 5-state)."""
+    from shimmylab.nonlinear import hopf_points_in_parameter
+
+    gear = load_source("thota-5dof")
+    (fz_h,) = hopf_points_in_parameter(gear, "Fz", 20000, 120000, 20.0)
+    # the exact speed engine at that load finds a crossing at exactly 20 m/s
+    r = critical_speeds(gear.with_values(Fz=fz_h), vmin=15, vmax=25)
+    assert min(abs(c.speed_m_s - 20.0) for c in r.crossings) < 1e-6
+    branch = continue_orbits(gear, fz_h, param="Fz", speed=20.0, amplitude_max=0.1, steps=25)
+    (amp, stable), = branch.at_speed(50000.0)
+    bf = brute_force_cycles(gear.with_values(Fz=50000.0), np.array([20.0]),
+                            np.array([0.01, 0.15]), periods=300)
+    assert stable and bf["amplitude"][0] == pytest.approx([amp, amp], rel=0.005)

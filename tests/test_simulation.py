@@ -7,8 +7,7 @@ import pytest
 
 from shimmylab import eigenvalues, load_source
 from shimmylab.models import Xiao2025
-from shimmylab.simulation import (Runway, ensemble_field, integrate_ensemble, parse_runway,
-                                  simulate)
+from shimmylab.simulation import Runway, ensemble_field, integrate_ensemble, parse_runway, simulate
 from shimmylab.stability import linearisation
 
 

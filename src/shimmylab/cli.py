@@ -648,9 +648,12 @@ def simulate(source: SourceArg = None,
 @app.command()
 def bifurcation(source: SourceArg = None,
                 param: Annotated[str, typer.Option(
-                    "--param", help="Continuation parameter (V: speed).")] = "V",
+                    "--param", help="Continuation parameter: V (speed) or a parameter "
+                                    "name (then give --speed).")] = "V",
                 range_: Annotated[str | None, typer.Option(
                     "--range", help="START:STOP of the parameter.")] = None,
+                speed: Annotated[float | None, typer.Option(
+                    "--speed", help="Fixed speed [m/s] for a parameter other than V.")] = None,
                 out: Annotated[str | None, typer.Option(
                     "--out", help="Output file: .nc or .csv.")] = None,
                 plot: Annotated[str | None, typer.Option("--plot", help="PNG figure.")] = None,
@@ -658,13 +661,12 @@ def bifurcation(source: SourceArg = None,
                     "--amplitude-max", help="Largest torsion amplitude to follow [rad].")] = 0.3,
                 steps: Annotated[int, typer.Option("--steps", help="Orbits per branch.")] = 60,
                 set_: SetOpt = None, tire: TireOpt = None, option: OptionOpt = None) -> None:
-    """Limit cycles against speed: branches from every Hopf point, with stability."""
+    """Limit cycles against speed or a parameter: branches from every Hopf point."""
+    from .errors import suggest
     from .nonlinear import bifurcation_dataset
+    from .stability import speed_range
     from .sweeps import check_output_path, write_dataset
 
-    if param != "V":
-        raise InputError(f"--param {param}: only V (the speed) is supported; for other "
-                         "parameters use --set and repeat")
     if not out:
         raise InputError("--out: an output file (.nc or .csv) is required")
     check_output_path(out)
@@ -673,25 +675,38 @@ def bifurcation(source: SourceArg = None,
     if steps < 2 or not amplitude_max > 0:
         raise InputError("--steps/--amplitude-max: at least 2 steps, a positive amplitude")
     gear = _gear(source, set_, tire, option)
-    vmin, vmax = _range(range_, gear.model.speed_range)
-    from .stability import speed_range
-
-    vmin, vmax = speed_range(gear, vmin, vmax)
-    ds, branches, result = bifurcation_dataset(gear, vmin=vmin, vmax=vmax,
-                                               amplitude_max=amplitude_max, steps=steps)
+    names = gear.model.Parameters.names()
+    if param == "V":
+        if speed is not None:
+            raise InputError("--speed: not with --param V")
+        lo, hi = speed_range(gear, *_range(range_, gear.model.speed_range))
+    else:
+        if param not in names:
+            raise InputError(f"--param: unknown parameter '{param}'{suggest(param, names)}")
+        if speed is None or not speed > 0:
+            raise InputError(f"--speed: a positive fixed speed is required with --param {param}")
+        if range_ is None:
+            raise InputError(f"--range: give START:STOP for {param}")
+        lo, hi = _range(range_, (0.0, 1.0))
+        gear.with_values(**{param: lo})
+        gear.with_values(**{param: hi})
+    ds, branches, hopf = bifurcation_dataset(gear, vmin=lo, vmax=hi, amplitude_max=amplitude_max,
+                                             steps=steps, param=param, speed=speed)
     write_dataset(ds, out)
     if plot:
         from .plots import bifurcation_figure
 
-        bifurcation_figure(gear, result, branches, plot)
-    hopf = sum(c.kind == "hopf" for c in result.crossings)
-    print(f"{out}: {len(branches)} branch(es) from {hopf} Hopf point(s) in {vmin:g}-{vmax:g} m/s")
+        bifurcation_figure(gear, branches, hopf, plot, param=param, lo=lo, hi=hi)
+    unit = "m/s" if param == "V" else gear.model.Parameters.unit(param)
+    print(f"{out}: {len(branches)} branch(es) from {len(hopf)} Hopf point(s) in "
+          f"{param} = {lo:g}-{hi:g} {unit}")
     for b in branches:
         kind = "stable" if b.stable.all() else ("unstable" if not b.stable.any() else "mixed")
-        print(f"  from V = {b.hopf_speed_m_s:.4f} m/s: {len(b.speed)} orbits, {kind}, "
-              f"{b.state} amplitude up to {b.amplitude.max() if b.amplitude.size else 0:.4g}"
-              f" rad, speeds {b.speed.min() if b.speed.size else 0:.4g}-"
-              f"{b.speed.max() if b.speed.size else 0:.4g} m/s, folds: {len(b.folds)}")
+        top = b.amplitude.max() if b.amplitude.size else 0.0
+        span = f"{b.speed.min():.4g}-{b.speed.max():.4g}" if b.speed.size else "-"
+        print(f"  from {param} = {b.hopf_speed_m_s:.6g} {unit}: {len(b.speed)} orbits, {kind}, "
+              f"{b.state} amplitude up to {top:.4g} rad, {param} {span} {unit}, "
+              f"folds: {len(b.folds)}")
 
 
 @app.command("presets")

@@ -63,19 +63,39 @@ def _derivative_functions(gear: Gear):
 
 
 class _Field:
-    """f, its Jacobian, speed derivative and multilinear forms for one gear."""
+    """f, its Jacobian, derivative in the continuation variable s, multilinear forms.
 
-    def __init__(self, gear: Gear):
-        self.gear = gear
+    ``s`` is the speed V (``param="V"``) or a parameter at the fixed ``speed``;
+    the derivative in a parameter is a central difference (relative step
+    1e-6) of the exact vector field, the others are symbolic.
+    """
+
+    def __init__(self, gear: Gear, param: str = "V", speed: float | None = None):
+        self.gear, self.param, self.speed = gear, param, speed
         self.d = _derivative_functions(gear)
         self.n = self.d["n"]
-        model = gear.model
-        system = model._system(gear.options)
-        values, _ = model._quantity_values(gear.values(), system)
+        self._mass = gear.model._compiled_linear(gear.options)[1]
+        self._at = None
+        self._set(gear.values().get(param, 0.0) if param != "V" else 0.0)
+
+    def _set(self, s: float) -> None:
+        if self._at == s:
+            return
+        model = self.gear.model
+        system = model._system(self.gear.options)
+        params = self.gear.values() if self.param == "V" else {**self.gear.values(),
+                                                               self.param: s}
+        values, _ = model._quantity_values(params, system)
         self.values = [float(v[0]) for v in values]
-        mass = model._compiled_linear(gear.options)[1]
-        self.inv = np.linalg.inv(mass([np.array([v]) for v in self.values], (1,)).reshape(
-            self.n, self.n))
+        self.inv = np.linalg.inv(self._mass([np.array([v]) for v in self.values],
+                                            (1,)).reshape(self.n, self.n))
+        self._at = s
+
+    def _v(self, s: float) -> float:
+        if self.param == "V":
+            return s
+        self._set(s)
+        return self.speed
 
     def _eval(self, name: str, x: np.ndarray, v: float) -> np.ndarray:
         args = [np.array([xi]) for xi in x] + [np.array([v])] + \
@@ -85,14 +105,20 @@ class _Field:
     def _scalar(self, name: str, x: np.ndarray, v: float) -> np.ndarray:
         return np.array(self.d[name](*x, v, *self.values), dtype=float)
 
-    def f(self, x, v):
+    def f(self, x, s):
+        v = self._v(s)
         return self.inv @ self._scalar("force", x, v)
 
-    def jac(self, x, v):
+    def jac(self, x, s):
+        v = self._v(s)
         return self.inv @ self._scalar("jac", x, v).reshape(self.n, self.n)
 
-    def dv(self, x, v):
-        return self.inv @ self._scalar("dv", x, v)
+    def dv(self, x, s):
+        """d f / d s."""
+        if self.param == "V":
+            return self.inv @ self._scalar("dv", x, s)
+        h = 1e-6 * max(abs(s), 1.0)
+        return (self.f(x, s + h) - self.f(x, s - h)) / (2 * h)
 
     def tensors(self, x, v):
         """Full symmetric second and third derivative tensors of f at x."""
@@ -328,7 +354,8 @@ def _arclength_newton(field_: _Field, z_pred: np.ndarray, tangent: np.ndarray,
 
 def continue_orbits(gear: Gear, hopf_speed: float, *, amplitude_max: float = 0.3,
                     amplitude_min: float | None = None, steps: int = 60,
-                    speed_range: tuple[float, float] | None = None) -> PeriodicBranch:
+                    speed_range: tuple[float, float] | None = None, param: str = "V",
+                    speed: float | None = None) -> PeriodicBranch:
     """Continue the limit cycles born at the Hopf point ``hopf_speed``.
 
     The first two orbits are found at fixed torsion amplitudes near the Hopf
@@ -350,13 +377,26 @@ def continue_orbits(gear: Gear, hopf_speed: float, *, amplitude_max: float = 0.3
     steps : int
         Largest number of orbits on the branch.
     speed_range : (float, float), optional
-        Stop when the branch leaves this speed range.
+        Stop when the branch leaves this range (of ``param``).
+    param : str
+        Continuation variable: ``"V"`` (then ``hopf_speed`` is a speed) or a
+        parameter name (then ``hopf_speed`` is its value at the Hopf point, and
+        the speed is fixed at ``speed``). The branch's ``speed`` field then holds
+        the parameter values.
+    speed : float, optional
+        Fixed speed [m/s] for a parameter continuation.
     """
     amplitude_min = amplitude_min or 1e-4 * amplitude_max
-    field_ = _Field(gear)
+    if param != "V":
+        if speed is None:
+            raise ValueError("a parameter continuation needs the fixed speed")
+        hopf_gear, v_hopf = gear.with_values(**{param: hopf_speed}), speed
+    else:
+        hopf_gear, v_hopf = gear, hopf_speed
+    field_ = _Field(gear, param=param, speed=speed)
     n, k = field_.n, primary_state(gear)
-    eq = gear.model.equilibrium(gear.values(), gear.options, speed=hopf_speed)[0]
-    hopf = lyapunov_coefficient(gear, hopf_speed)
+    eq = gear.model.equilibrium(hopf_gear.values(), gear.options, speed=v_hopf)[0]
+    hopf = lyapunov_coefficient(hopf_gear, v_hopf)
     q = hopf.q * (abs(hopf.q[k]) / hopf.q[k])  # primary component real, positive
     found: list[tuple] = []
     guess = (eq + amplitude_min * np.real(q) / abs(q[k]), 2 * np.pi / hopf.omega, hopf_speed)
@@ -483,44 +523,69 @@ def brute_force_cycles(gear: Gear, speeds: np.ndarray, amplitudes: np.ndarray, *
             "diverged": np.isfinite(diverged).reshape(shape), "t_end": t_end}
 
 
+def hopf_points_in_parameter(gear: Gear, param: str, lo: float, hi: float,
+                             speed: float) -> list[float]:
+    """Hopf points in a parameter at a fixed speed (general bracketing route)."""
+    from .stability import _general_crossings
+
+    def afunc(value: float) -> np.ndarray:
+        poly = gear.model.linear_coefficients({**gear.values(), param: value}, gear.options)
+        return poly(np.array([speed]))[0]
+
+    return [c[0] for c in _general_crossings(afunc, lo, hi) if c[3]]
+
+
 def bifurcation_dataset(gear: Gear, *, vmin: float, vmax: float, amplitude_max: float = 0.3,
-                        steps: int = 30):
+                        steps: int = 60, param: str = "V", speed: float | None = None):
     """Limit-cycle branches from every Hopf point in (vmin, vmax], as a Dataset.
+
+    ``param`` is ``"V"`` (``vmin``, ``vmax`` are speeds) or a parameter name
+    (``vmin``, ``vmax`` its range, at the fixed ``speed``).
 
     Returns
     -------
-    (xarray.Dataset, list of PeriodicBranch, CriticalSpeedResult)
+    (xarray.Dataset, list of PeriodicBranch, list of float)
         The dataset has one row per orbit (dimension ``orbit``): ``branch``,
-        ``speed`` [m/s], ``amplitude`` [rad], ``frequency`` [Hz], ``stable``,
-        ``max_multiplier`` (largest nontrivial |Floquet multiplier|).
+        the continuation variable (``speed`` [m/s] or the parameter),
+        ``amplitude`` [rad], ``frequency`` [Hz], ``stable``, ``max_multiplier``
+        (largest nontrivial |Floquet multiplier|); and the Hopf points.
     """
     import xarray as xr
 
     from .stability import critical_speeds
     from .sweeps import base_attrs
 
-    result = critical_speeds(gear, vmin=vmin, vmax=vmax)
-    branches = [continue_orbits(gear, c.speed_m_s, amplitude_max=amplitude_max, steps=steps,
-                                speed_range=(vmin, vmax))
-                for c in result.crossings if c.kind == "hopf"]
-    rows = {"branch": [], "speed": [], "amplitude": [], "frequency": [], "stable": [],
+    if param == "V":
+        result = critical_speeds(gear, vmin=vmin, vmax=vmax)
+        hopf = [c.speed_m_s for c in result.crossings if c.kind == "hopf"]
+    else:
+        hopf = hopf_points_in_parameter(gear, param, vmin, vmax, speed)
+    branches = [continue_orbits(gear, h, amplitude_max=amplitude_max, steps=steps,
+                                speed_range=(vmin, vmax), param=param, speed=speed)
+                for h in hopf]
+    name = "speed" if param == "V" else param
+    rows = {"branch": [], name: [], "amplitude": [], "frequency": [], "stable": [],
             "max_multiplier": []}
     for i, b in enumerate(branches):
         for j in range(len(b.speed)):
             m = b.multipliers[j]
             others = np.delete(m, np.argmin(np.abs(m - 1.0)))
             rows["branch"].append(i)
-            rows["speed"].append(b.speed[j])
+            rows[name].append(b.speed[j])
             rows["amplitude"].append(b.amplitude[j])
             rows["frequency"].append(b.frequency[j])
             rows["stable"].append(bool(b.stable[j]))
             rows["max_multiplier"].append(float(np.max(np.abs(others))) if others.size else 0.0)
     units = {"speed": "m/s", "amplitude": "rad", "frequency": "Hz"}
-    ds = xr.Dataset({k: ("orbit", np.asarray(v), {"units": units[k]} if k in units else {})
+    if param != "V":
+        units[param] = gear.model.Parameters.unit(param)
+    ds = xr.Dataset({k: ("orbit", np.asarray(v, dtype=bool if k == "stable" else None),
+                         {"units": units[k]} if k in units else {})
                      for k, v in rows.items()},
-                    coords={"orbit": np.arange(len(rows["speed"]))},
-                    attrs={**base_attrs(gear), "speed_range_m_s": [vmin, vmax],
+                    coords={"orbit": np.arange(len(rows[name]))},
+                    attrs={**base_attrs(gear), "parameter": param, "range": [vmin, vmax],
+                           "fixed_speed_m_s": speed if speed is not None else np.nan,
                            "amplitude_state": branches[0].state if branches else "",
-                           "hopf_speeds_m_s": [b.hopf_speed_m_s for b in branches] or [np.nan],
-                           "folds_m_s": [f[0] for b in branches for f in b.folds] or [np.nan]})
-    return ds, branches, result
+                           "hopf_points": hopf or [np.nan],
+                           "folds": [f[0] for b in branches for f in b.folds] or [np.nan]})
+    return ds, branches, hopf

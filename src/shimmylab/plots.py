@@ -156,13 +156,13 @@ def time_history_figure(gear: Gear, result, path: str) -> None:
     plt.close(fig)
 
 
-def bifurcation_figure(gear: Gear, result, branches, path: str) -> None:
-    """Limit-cycle amplitude against speed: stable solid, unstable dashed (PNG)."""
+def bifurcation_figure(gear: Gear, branches, hopf, path: str, *, param: str = "V",
+                       lo: float = 0.0, hi: float = 1.0) -> None:
+    """Limit-cycle amplitude against speed or a parameter: stable solid, unstable dashed."""
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    lo, hi = result.speed_range_m_s
     ax.plot([lo, hi], [0, 0], color="0.6", lw=1)
-    for c in result.crossings:
-        ax.plot([c.speed_m_s], [0], "o", color="k", ms=4)
+    for h in hopf:
+        ax.plot([h], [0], "o", color="k", ms=4)
     for b in branches:
         for j in range(len(b.speed) - 1):
             style = "-" if b.stable[j] and b.stable[j + 1] else "--"
@@ -170,7 +170,8 @@ def bifurcation_figure(gear: Gear, result, branches, path: str) -> None:
         for v, a in b.folds:
             ax.plot([v], [a], "s", color="tab:blue", ms=5)
     state = branches[0].state if branches else "torsion"
-    ax.set_xlabel("forward speed V [m/s]")
+    unit = "m/s" if param == "V" else gear.model.Parameters.unit(param)
+    ax.set_xlabel("forward speed V [m/s]" if param == "V" else f"{param} [{unit}]")
     ax.set_ylabel(f"limit-cycle amplitude of {state} [rad]")
     ax.set_title(f"{gear.title or gear.source}\nlimit cycles: solid stable, dashed unstable;"
                  " dots Hopf points, squares folds", fontsize=8)
