@@ -289,6 +289,20 @@ def _flow(field_: _Field, x0: np.ndarray, period: float, v: float, *, rtol=1e-9)
     return y[:n], y[n:n + n * n].reshape(n, n), y[n + n * n:], sol
 
 
+def _shooting(field_: _Field, x0: np.ndarray, period: float, v: float, k: int):
+    """Residual and Jacobian of [x(T) - x0, x0_k' = 0, (last row left to the caller)]."""
+    n = field_.n
+    xt, mono, sv, _ = _flow(field_, x0, period, v)
+    res = np.concatenate([xt - x0, [field_.f(x0, v)[k]], [0.0]])
+    jac = np.zeros((n + 2, n + 2))
+    jac[:n, :n] = mono - np.eye(n)
+    jac[:n, n] = field_.f(xt, v)
+    jac[:n, n + 1] = sv
+    jac[n, :n] = field_.jac(x0, v)[k]
+    jac[n, n + 1] = field_.dv(x0, v)[k]
+    return res, jac
+
+
 def _newton(field_: _Field, guess, amp: float, k: int, eq: np.ndarray, *, tol=1e-8, iters=10,
             speed_ref: float = 1.0):
     """Solve for a periodic orbit with x0_k - eq_k = amp and x0_k' = 0 (x0 at an extremum)."""
@@ -298,14 +312,8 @@ def _newton(field_: _Field, guess, amp: float, k: int, eq: np.ndarray, *, tol=1e
         # a Newton step far off the predictor means the wrong basin: give up, halve the step
         if not (0 < period < 3 * guess[1] and abs(v - speed_ref) < 0.5 * max(speed_ref, 1.0)):
             return None
-        xt, mono, sv, _ = _flow(field_, x0, period, v)
-        res = np.concatenate([xt - x0, [field_.f(x0, v)[k]], [x0[k] - eq[k] - amp]])
-        jac = np.zeros((n + 2, n + 2))
-        jac[:n, :n] = mono - np.eye(n)
-        jac[:n, n] = field_.f(xt, v)
-        jac[:n, n + 1] = sv
-        jac[n, :n] = field_.jac(x0, v)[k]
-        jac[n, n + 1] = field_.dv(x0, v)[k]
+        res, jac = _shooting(field_, x0, period, v, k)
+        res[n + 1] = x0[k] - eq[k] - amp
         jac[n + 1, k] = 1.0
         try:
             step = np.linalg.solve(jac, -res)
@@ -331,15 +339,8 @@ def _arclength_newton(field_: _Field, z_pred: np.ndarray, tangent: np.ndarray,
         x0, period, v = z[:n], z[n], z[n + 1]
         if not (period > 0 and np.all(np.isfinite(z))):
             return None
-        xt, mono, sv, _ = _flow(field_, x0, period, v)
-        res = np.concatenate([xt - x0, [field_.f(x0, v)[k]],
-                              [np.dot(tangent * weights, (z - z_pred) * weights)]])
-        jac = np.zeros((n + 2, n + 2))
-        jac[:n, :n] = mono - np.eye(n)
-        jac[:n, n] = field_.f(xt, v)
-        jac[:n, n + 1] = sv
-        jac[n, :n] = field_.jac(x0, v)[k]
-        jac[n, n + 1] = field_.dv(x0, v)[k]
+        res, jac = _shooting(field_, x0, period, v, k)
+        res[n + 1] = np.dot(tangent * weights, (z - z_pred) * weights)
         jac[n + 1] = tangent * weights ** 2
         try:
             step = np.linalg.solve(jac, -res)
