@@ -709,6 +709,107 @@ def bifurcation(source: SourceArg = None,
               f"folds: {len(b.folds)}")
 
 
+test_app = typer.Typer(no_args_is_help=True, help="Test data: spectra, campaign summaries.")
+app.add_typer(test_app, name="test")
+rig_app = typer.Typer(no_args_is_help=True, help="The virtual flywheel test rig.")
+app.add_typer(rig_app, name="rig")
+QuantityOpt = Annotated[str | None, typer.Option(
+    "--quantity", help="displacement, velocity or acceleration (default: as measured).")]
+
+
+@test_app.command("spectra")
+def test_spectra(file: Annotated[str, typer.Argument(help="UFF (.uff/.unv) or CSV file.")],
+                 quantity: QuantityOpt = None,
+                 window: Annotated[str, typer.Option("--window", help="hann, rect, flattop.")
+                                   ] = "hann",
+                 segments: Annotated[int, typer.Option("--segments", help="Averages.")] = 1,
+                 peaks: Annotated[int, typer.Option("--peaks", help="Peaks per channel.")] = 5,
+                 json_: JsonOpt = False,
+                 plot: Annotated[str | None, typer.Option("--plot", help="PNG figure.")] = None
+                 ) -> None:
+    """Amplitude spectra and main peaks of every channel of a vibrometer file."""
+    from .testdata import amplitude_spectrum, find_peaks, read_channels
+
+    if plot and not plot.lower().endswith(".png"):
+        raise InputError(f"--plot {plot}: use a .png file")
+    if peaks < 1:
+        raise InputError(f"--peaks: at least 1 (got {peaks})")
+    channels = read_channels(file)
+    spectra = [amplitude_spectrum(c, quantity=quantity, window=window, segments=segments)
+               for c in channels]
+    found = [find_peaks(s, count=peaks) for s in spectra]
+    if plot:
+        from .plots import spectra_figure
+
+        spectra_figure([(c.name, s) for c, s in zip(channels, spectra, strict=True)], plot,
+                       title=file)
+    if json_:
+        print(json.dumps({"file": file, "channels": [
+            {"name": c.name, "measured": c.quantity, "quantity": s.quantity, "unit": s.unit,
+             "resolution_hz": s.resolution_hz, "window": s.window,
+             "peaks": [{"frequency_hz": p["frequency_hz"], "amplitude": p["amplitude"]}
+                       for p in f]}
+            for c, s, f in zip(channels, spectra, found, strict=True)]}, indent=2))
+        return
+    for c, s, f in zip(channels, spectra, found, strict=True):
+        print(f"{c.name} ({c.quantity} measured; {s.quantity} amplitude spectrum, "
+              f"{s.resolution_hz:.4g} Hz bins, {s.window} window)")
+        for p in f:
+            print(f"  {p['frequency_hz']:10.4f} Hz  {p['amplitude']:.4g} {s.unit}")
+
+
+@test_app.command("summary")
+def test_summary(campaign: Annotated[str, typer.Argument(help="Campaign manifest (TOML).")],
+                 out: Annotated[str | None, typer.Option("--out", help="Output folder.")] = None,
+                 fmax: Annotated[float | None, typer.Option(
+                     "--fmax", help="Highest frequency considered [Hz].")] = None) -> None:
+    """Per-speed peak displacement, velocity and acceleration, ratios, trends, spectra."""
+    from pathlib import Path
+
+    from .testdata import campaign_summary, read_manifest
+
+    if not out:
+        raise InputError("--out: an output folder is required")
+    runs = read_manifest(campaign)
+    folder = Path(out)
+    if folder.exists() and not folder.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    text = campaign_summary(runs, folder, fmax=fmax)
+    print(text, end="")
+    print(f"\nwritten to {folder}/")
+
+
+@rig_app.command("simulate")
+def rig_simulate(source: Annotated[str | None, typer.Argument(
+                     help="Preset or TOML (default xiao2025-table2).")] = None,
+                 out: Annotated[str | None, typer.Option("--out", help="Output folder.")] = None,
+                 speeds: Annotated[str, typer.Option(
+                     "--speeds", help="Taxi speeds [m/s], comma-separated.")
+                 ] = "5,10,15,20,25,30",
+                 duration: Annotated[float, typer.Option("--duration", help="[s]")] = 4.0,
+                 fs: Annotated[float, typer.Option("--fs", help="Sampling rate [Hz].")] = 2000.0,
+                 noise: Annotated[float, typer.Option(
+                     "--noise", help="Measurement noise std [m/s].")] = 1e-5,
+                 runout: Annotated[float, typer.Option(
+                     "--runout", help="Flywheel lateral run-out [m].")] = 1e-4,
+                 radius: Annotated[float, typer.Option(
+                     "--radius", help="Flywheel radius [m].")] = 0.5,
+                 seed: Annotated[int, typer.Option("--seed", help="Random seed.")] = 0,
+                 set_: SetOpt = None, tire: TireOpt = None, option: OptionOpt = None) -> None:
+    """Simulate a flywheel test campaign; write UFF 58b and CSV files and a manifest."""
+    from .parameters import parse_number
+    from .rig import rig_campaign
+
+    if not out:
+        raise InputError("--out: an output folder is required")
+    values = [parse_number(v, what="--speeds") for v in speeds.split(",") if v.strip()]
+    gear = _gear(source or "xiao2025-table2", set_, tire, option)
+    manifest = rig_campaign(gear, out, speeds=values, duration=duration, fs=fs, noise=noise,
+                            runout=runout, radius=radius, seed=seed)
+    listed = ", ".join(f"{v:g}" for v in values)
+    print(f"{manifest}: {len(values)} runs of {gear.source} at {listed} m/s")
+
+
 @app.command("presets")
 def presets_cmd() -> None:
     """List the built-in presets."""

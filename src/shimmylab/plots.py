@@ -180,3 +180,43 @@ def bifurcation_figure(gear: Gear, branches, hopf, path: str, *, param: str = "V
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
+
+
+def spectra_figure(spectra, path: str, *, title: str = "", fmax: float | None = None) -> None:
+    """Amplitude spectra, one panel each: list of (label, Spectrum) (PNG, atomic)."""
+    fig, axes = plt.subplots(len(spectra), 1, figsize=(7, 2.2 * len(spectra) + 0.8))
+    axes = np.atleast_1d(axes)
+    for ax, (label, s) in zip(axes, spectra, strict=True):
+        keep = s.frequency <= (fmax or s.frequency[-1])
+        ax.semilogy(s.frequency[keep][1:], s.amplitude[keep][1:], lw=0.8)
+        ax.set_ylabel(f"{s.quantity} [{s.unit}]")
+        ax.grid(alpha=0.3, which="both")
+        ax.set_title(str(label), fontsize=8, loc="left")
+    axes[-1].set_xlabel("frequency [Hz]")
+    fig.suptitle(f"{title}\nsingle-sided peak amplitude spectra ({spectra[0][1].window} window)",
+                 fontsize=9)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+def trends_figure(rows, path: str) -> None:
+    """Peak displacement, velocity and acceleration against taxi speed (PNG)."""
+    speeds = [r["speed_m_s"] for r in rows]
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(6.5, 7))
+    for ax, (q, unit) in zip(axes, (("displacement", "m"), ("velocity", "m/s"),
+                                    ("acceleration", "m/s^2")), strict=True):
+        key = next(k for k in rows[0] if k.startswith(f"{q}_amplitude"))
+        ax.plot(speeds, [r[key] for r in rows], "o-")
+        ax2 = ax.twinx()
+        ax2.plot(speeds, [r[f"{q}_frequency_hz"] for r in rows], "s--", color="tab:orange")
+        ax.set_ylabel(f"peak {q} [{unit}]")
+        ax2.set_ylabel("its frequency [Hz]", color="tab:orange")
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("taxi speed V [m/s]")
+    axes[0].set_title("largest spectral peak against taxi speed", fontsize=9)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
