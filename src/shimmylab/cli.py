@@ -779,6 +779,57 @@ def test_summary(campaign: Annotated[str, typer.Argument(help="Campaign manifest
     print(f"\nwritten to {folder}/")
 
 
+@test_app.command("correlate")
+def test_correlate(campaign: Annotated[str, typer.Argument(help="Campaign manifest (TOML).")],
+                   source: SourceArg = None,
+                   fit: Annotated[list[str] | None, typer.Option(
+                       "--fit", help="Parameter to calibrate; repeatable.")] = None,
+                   order: Annotated[int, typer.Option(
+                       "--order", help="Poles kept by the matrix pencil.")] = 8,
+                   fmax: Annotated[float | None, typer.Option(
+                       "--fmax", help="Highest mode frequency [Hz].")] = None,
+                   set_: SetOpt = None, tire: TireOpt = None, option: OptionOpt = None,
+                   json_: JsonOpt = False) -> None:
+    """Model against test: identified modes, damping extrapolation, calibration."""
+    from .correlation import correlate
+    from .testdata import read_manifest
+
+    if order < 2:
+        raise InputError(f"--order: at least 2 (got {order})")
+    runs = read_manifest(campaign)
+    gear = _gear(source, set_, tire, option)
+    r = correlate(gear, runs, fit=fit or [], order=order, fmax=fmax)
+    if json_:
+        print(json.dumps({"campaign": campaign, "model": gear.model.name,
+                          "source": gear.source, **r}, indent=2))
+        return
+
+    def show(rows, label):
+        print(label)
+        print("| V [m/s] | test f [Hz] | test zeta | model f [Hz] | model zeta |")
+        print("|---|---|---|---|---|")
+        for row in rows:
+            print(f"| {row['speed_m_s']:g} | {row['test_frequency_hz']:.4f} | "
+                  f"{row['test_damping_ratio']:.4f} | {row['model_frequency_hz']:.4f} | "
+                  f"{row['model_damping_ratio']:.4f} |")
+
+    show(r["rows"], f"{gear.title or gear.source} against {campaign} (impact runs):")
+    e = r["extrapolation"]
+    pred = ("no zero crossing of the fitted damping above the tested speeds"
+            if not np.isfinite(e["critical_speed_m_s"]) else
+            f"{e['critical_speed_m_s']:.2f} +- {e['std_m_s']:.2f} m/s (1 sigma)")
+    model = e["model_critical_speed_m_s"]
+    print(f"critical speed from the test damping (linear extrapolation to zero): {pred}")
+    print("critical speed of the model: "
+          + (f"{model:.2f} m/s" if model is not None else "none in the searched range"))
+    if "calibration" in r:
+        c = r["calibration"]
+        for p in c["parameters"]:
+            print(f"calibrated {p['name']} = {p['value']:.6g} {p['unit']} "
+                  f"(95 % CI {p['ci95'][0]:.6g} to {p['ci95'][1]:.6g})")
+        show(c["rows"], f"after calibration (relative residual rms {c['residual_rms']:.3g}):")
+
+
 @rig_app.command("simulate")
 def rig_simulate(source: Annotated[str | None, typer.Argument(
                      help="Preset or TOML (default xiao2025-table2).")] = None,
@@ -795,6 +846,9 @@ def rig_simulate(source: Annotated[str | None, typer.Argument(
                  radius: Annotated[float, typer.Option(
                      "--radius", help="Flywheel radius [m].")] = 0.5,
                  seed: Annotated[int, typer.Option("--seed", help="Random seed.")] = 0,
+                 impact: Annotated[float, typer.Option(
+                     "--impact", help="Also write free decays after an impact of this "
+                                      "torsion rate [rad/s].")] = 0.0,
                  set_: SetOpt = None, tire: TireOpt = None, option: OptionOpt = None) -> None:
     """Simulate a flywheel test campaign; write UFF 58b and CSV files and a manifest."""
     from .parameters import parse_number
@@ -805,7 +859,7 @@ def rig_simulate(source: Annotated[str | None, typer.Argument(
     values = [parse_number(v, what="--speeds") for v in speeds.split(",") if v.strip()]
     gear = _gear(source or "xiao2025-table2", set_, tire, option)
     manifest = rig_campaign(gear, out, speeds=values, duration=duration, fs=fs, noise=noise,
-                            runout=runout, radius=radius, seed=seed)
+                            runout=runout, radius=radius, seed=seed, impact=impact)
     listed = ", ".join(f"{v:g}" for v in values)
     print(f"{manifest}: {len(values)} runs of {gear.source} at {listed} m/s")
 

@@ -63,8 +63,12 @@ class Flywheel:
 def rig_campaign(gear: Gear, folder: str, *, speeds=PAPER_SPEEDS, duration: float = 4.0,
                  settle: float = 1.0, fs: float = 2000.0, noise: float = 1e-5,
                  radius: float = 0.5, runout: float = 1e-4, harmonics: int = 3,
-                 seed: int = 0) -> Path:
+                 seed: int = 0, impact: float = 0.0) -> Path:
     """Simulate a flywheel test campaign and write it as vibrometer files.
+
+    ``impact`` > 0 adds, at every speed, a free-decay run after an impact
+    (an impulse giving the torsion rate this value [rad/s], no flywheel
+    excitation), marked ``test = "impact"`` in the manifest.
 
     Returns
     -------
@@ -105,6 +109,16 @@ def rig_campaign(gear: Gear, folder: str, *, speeds=PAPER_SPEEDS, duration: floa
         lines += ["[[run]]", f'file = "{stem}.uff"', 'channel = "strut_y"',
                   f"speed_m_s = {float(speed)!r}",
                   f'notes = "flywheel rotation {speed / (2 * np.pi * radius):.4g} Hz"', ""]
+        if impact > 0:
+            rate = next(n for n in gear.model.state_names if n.endswith("_dot") and n != "y_dot")
+            r = simulate(gear, speed=float(speed), t_end=duration, dt=1.0 / fs,
+                         impulse={rate: impact})
+            data = r.x[:, k] + rng.normal(0.0, noise, r.t.size)
+            ch = Channel("strut_y", "velocity", 1.0 / fs, data)
+            write_uff(str(out / f"{stem}-impact.uff"), [ch])
+            lines += ["[[run]]", f'file = "{stem}-impact.uff"', 'channel = "strut_y"',
+                      f"speed_m_s = {float(speed)!r}", 'test = "impact"',
+                      f'notes = "impact: {rate} += {impact} at t = 0"', ""]
     manifest = out / "campaign.toml"
     with atomic_path(manifest) as tmp:
         tmp.write_text("\n".join(lines))

@@ -25,6 +25,7 @@ Readers:
       channel = "strut_y"     # channel name (UFF: its record name; CSV: column)
       speed_m_s = 5.0
       notes = "smooth runway"
+      test = "taxi"           # or "impact": a free decay after an impact
 """
 
 from __future__ import annotations
@@ -247,12 +248,17 @@ def read_channels(path: str) -> list[Channel]:
 
 @dataclass(frozen=True)
 class Run:
-    """One run of a campaign: a channel of a file at a taxi speed."""
+    """One run of a campaign: a channel of a file at a taxi speed.
+
+    ``test`` is ``"taxi"`` (steady running, the default) or ``"impact"`` (a free
+    decay after an impact, used for modal identification).
+    """
 
     file: str
     channel: str
     speed_m_s: float
     notes: str = ""
+    test: str = "taxi"
 
     def load(self) -> Channel:
         """The run's channel."""
@@ -291,7 +297,11 @@ def read_manifest(path: str) -> list[Run]:
         file = base / str(r["file"])
         if not file.is_file():
             raise InputError(f"{where}: file {file} does not exist")
-        out.append(Run(str(file), str(r["channel"]), float(speed), str(r.get("notes", ""))))
+        test = str(r.get("test", "taxi"))
+        if test not in ("taxi", "impact"):
+            raise InputError(f"{where}: test = {test!r}: use taxi or impact")
+        out.append(Run(str(file), str(r["channel"]), float(speed), str(r.get("notes", "")),
+                       test))
     return sorted(out, key=lambda r: r.speed_m_s)
 
 
@@ -489,6 +499,9 @@ def campaign_summary(runs: list[Run], folder: Path, *, fmax: float | None = None
     from .plots import spectra_figure, trends_figure
 
     folder.mkdir(parents=True, exist_ok=True)
+    runs = [r for r in runs if r.test == "taxi"]
+    if not runs:
+        raise InputError("summary: the campaign has no taxi runs")
     rows = []
     for run in runs:
         ch = run.load()
