@@ -498,13 +498,13 @@ def campaign_summary(runs: list[Run], folder: Path, *, fmax: float | None = None
     from ._io import atomic_path
     from .plots import spectra_figure, trends_figure
 
-    folder.mkdir(parents=True, exist_ok=True)
     runs = [r for r in runs if r.test == "taxi"]
     if not runs:
         raise InputError("summary: the campaign has no taxi runs")
+    loaded = [r.load() for r in runs]  # every file is read (and checked) before anything is written
+    folder.mkdir(parents=True, exist_ok=True)
     rows = []
-    for run in runs:
-        ch = run.load()
+    for run, ch in zip(runs, loaded, strict=True):
         row = {"speed_m_s": run.speed_m_s, "file": run.file, "channel": run.channel}
         spectra = []
         for q in QUANTITIES:
