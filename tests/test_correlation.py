@@ -59,6 +59,10 @@ def test_identified_modes_equal_the_true_eigenvalues(seed_campaign):
     true_vcr = critical_speeds(truth, nonlinear=False).critical_speed_m_s
     pred = r["extrapolation"]["critical_speed_m_s"]
     assert 0.97 * true_vcr < pred < true_vcr
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "testdata.md").read_text()
+    assert f"{pred:.1f} +-" in doc.replace("\n", " ") and f"true {true_vcr:.2f} m/s" in doc
 
 
 def test_calibration_recovers_the_damper(seed_campaign):
