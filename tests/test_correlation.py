@@ -83,8 +83,11 @@ def test_calibration_of_a_table2_omission(tmp_path):
     assert p["value"] == pytest.approx(0.15, rel=0.02)
 
 
-def test_correlate_cli(seed_campaign, capsys):
-    assert run(["test", "correlate", str(seed_campaign), "--fit", "Csh", "--json"]) == 0
+def test_correlate_cli(seed_campaign, capsys, tmp_path):
+    fig = tmp_path / "c.png"
+    assert run(["test", "correlate", str(seed_campaign), "--fit", "Csh", "--json",
+                "--plot", str(fig)]) == 0
+    assert fig.read_bytes()[:4] == b"\x89PNG"
     data = json.loads(capsys.readouterr().out)
     assert data["calibration"]["parameters"][0]["name"] == "Csh"
     assert run(["test", "correlate", str(seed_campaign)]) == 0

@@ -60,6 +60,17 @@ def test_spectra_and_summary_commands(campaign, tmp_path, capsys):
     assert ch["quantity"] == "velocity" and ch["unit"] == "m/s"
     amps = [pk["amplitude"] for pk in ch["peaks"]]
     assert amps == sorted(amps, reverse=True)
+    dens = tmp_path / "psd.csv"
+    assert run(["test", "spectra", uff, "--psd", str(dens)]) == 0
+    capsys.readouterr()
+    rows = list(csv.reader(dens.open()))
+    assert rows[0] == ["frequency_hz", "strut_y [(m/s)^2/Hz]"]
+    f = np.array([float(r[0]) for r in rows[1:]])
+    p = np.array([float(r[1]) for r in rows[1:]])
+    from shimmylab.testdata import read_channels
+
+    (measured,) = read_channels(uff)
+    assert np.trapezoid(p, f) == pytest.approx(np.var(measured.data), rel=0.05)  # Parseval
     csvfile = str(campaign.parent / "run-30ms.csv")
     assert run(["test", "spectra", csvfile, "--json", "--quantity", "velocity"]) == 0
     same = json.loads(capsys.readouterr().out)["channels"][0]["peaks"][0]

@@ -725,19 +725,35 @@ def test_spectra(file: Annotated[str, typer.Argument(help="UFF (.uff/.unv) or CS
                  segments: Annotated[int, typer.Option("--segments", help="Averages.")] = 1,
                  peaks: Annotated[int, typer.Option("--peaks", help="Peaks per channel.")] = 5,
                  json_: JsonOpt = False,
-                 plot: Annotated[str | None, typer.Option("--plot", help="PNG figure.")] = None
+                 plot: Annotated[str | None, typer.Option("--plot", help="PNG figure.")] = None,
+                 psd_out: Annotated[str | None, typer.Option(
+                     "--psd", help="Also write the power spectral densities (.csv).")] = None
                  ) -> None:
     """Amplitude spectra and main peaks of every channel of a vibrometer file."""
-    from .testdata import amplitude_spectrum, find_peaks, read_channels
+    from .testdata import UNITS, amplitude_spectrum, find_peaks, psd, read_channels
 
-    if plot and not plot.lower().endswith(".png"):
-        raise InputError(f"--plot {plot}: use a .png file")
+    for name, path, ext in (("--plot", plot, ".png"), ("--psd", psd_out, ".csv")):
+        if path and not path.lower().endswith(ext):
+            raise InputError(f"{name} {path}: use a {ext} file")
     if peaks < 1:
         raise InputError(f"--peaks: at least 1 (got {peaks})")
     channels = read_channels(file)
     spectra = [amplitude_spectrum(c, quantity=quantity, window=window, segments=segments)
                for c in channels]
     found = [find_peaks(s, count=peaks) for s in spectra]
+    if psd_out:
+        import csv
+
+        from ._io import atomic_path
+
+        dens = [psd(c, quantity=quantity, segments=max(segments, 8)) for c in channels]
+        with atomic_path(psd_out) as tmp, open(tmp, "w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(["frequency_hz", *(f"{c.name} [({UNITS[quantity or c.quantity]})^2/Hz]"
+                                               for c in channels)])
+            for i, f in enumerate(dens[0][0]):
+                writer.writerow([repr(float(f)), *(repr(float(d[1][i])) if i < d[1].size
+                                                   else "" for d in dens)])
     if plot:
         from .plots import spectra_figure
 
@@ -788,6 +804,8 @@ def test_correlate(campaign: Annotated[str, typer.Argument(help="Campaign manife
                        "--order", help="Poles kept by the matrix pencil.")] = 8,
                    fmax: Annotated[float | None, typer.Option(
                        "--fmax", help="Highest mode frequency [Hz].")] = None,
+                   plot: Annotated[str | None, typer.Option(
+                       "--plot", help="PNG: model and test against speed.")] = None,
                    set_: SetOpt = None, tire: TireOpt = None, option: OptionOpt = None,
                    json_: JsonOpt = False) -> None:
     """Model against test: identified modes, damping extrapolation, calibration."""
@@ -796,9 +814,15 @@ def test_correlate(campaign: Annotated[str, typer.Argument(help="Campaign manife
 
     if order < 2:
         raise InputError(f"--order: at least 2 (got {order})")
+    if plot and not plot.lower().endswith(".png"):
+        raise InputError(f"--plot {plot}: use a .png file")
     runs = read_manifest(campaign)
     gear = _gear(source, set_, tire, option)
     r = correlate(gear, runs, fit=fit or [], order=order, fmax=fmax)
+    if plot:
+        from .plots import correlation_figure
+
+        correlation_figure(r, plot, title=f"{gear.title or gear.source} against {campaign}")
     if json_:
         print(json.dumps({"campaign": campaign, "model": gear.model.name,
                           "source": gear.source, **r}, indent=2))

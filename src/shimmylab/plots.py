@@ -12,7 +12,9 @@ from ._io import atomic_path  # noqa: E402
 from .parameters import Gear  # noqa: E402
 from .stability import CriticalSpeedResult, linearisation  # noqa: E402
 
-__all__ = ["eigenvalue_speed_figure", "speed_scan", "study_figure", "map_figure"]
+__all__ = ["eigenvalue_speed_figure", "speed_scan", "study_figure", "map_figure",
+           "time_history_figure", "bifurcation_figure", "spectra_figure", "trends_figure",
+           "correlation_figure"]
 
 
 def speed_scan(gear: Gear, speeds: np.ndarray) -> np.ndarray:
@@ -216,6 +218,38 @@ def trends_figure(rows, path: str) -> None:
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("taxi speed V [m/s]")
     axes[0].set_title("largest spectral peak against taxi speed", fontsize=9)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+def correlation_figure(result: dict, path: str, *, title: str = "") -> None:
+    """Test (markers) and model (lines) frequency and damping ratio against speed (PNG)."""
+    rows = result["rows"]
+    v = [r["speed_m_s"] for r in rows]
+    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(6.5, 5.5))
+    ax1.plot(v, [r["test_frequency_hz"] for r in rows], "o", label="test")
+    ax1.plot(v, [r["model_frequency_hz"] for r in rows], "-", label="model")
+    ax2.plot(v, [r["test_damping_ratio"] for r in rows], "o", label="test")
+    ax2.plot(v, [r["model_damping_ratio"] for r in rows], "-", label="model")
+    if "calibration" in result:
+        cal = result["calibration"]["rows"]
+        ax1.plot(v, [r["model_frequency_hz"] for r in cal], "--", label="model, calibrated")
+        ax2.plot(v, [r["model_damping_ratio"] for r in cal], "--", label="model, calibrated")
+    e = result["extrapolation"]
+    if np.isfinite(e["critical_speed_m_s"]):
+        vv = np.linspace(min(v), e["critical_speed_m_s"], 50)
+        ax2.plot(vv, np.polyval(e["coefficients"], vv), ":", color="k",
+                 label=f"extrapolated: {e['critical_speed_m_s']:.1f} m/s")
+    ax2.axhline(0, color="0.5", lw=0.8)
+    ax1.set_ylabel("frequency [Hz]")
+    ax2.set_ylabel("damping ratio [-]")
+    ax2.set_xlabel("taxi speed V [m/s]")
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    ax1.set_title(title, fontsize=8)
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
