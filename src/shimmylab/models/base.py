@@ -328,26 +328,34 @@ class Model(ABC):
                   for k, f in funcs.items()}
         return PolyMatrix(coeffs)
 
+    def _compiled_field(self, options: Mapping[str, str]):
+        key = ("field", tuple(sorted(options.items())))
+        cache = self._cache()
+        if key not in cache:
+            system = self._system(options)
+            g = [system.ground] if system.ground is not None else [sp.Dummy("g")]
+            args = [*system.states, system.speed, *system.quantities, *g]
+            cache[key] = (sp.lambdify(args, list(system.force), modules="numpy", cse=True),
+                          sp.lambdify(list(system.quantities), system.mass, modules="numpy"))
+        return cache[key]
+
     def field_function(self, params: Mapping[str, Any], options: Mapping[str, str]):
         """A fast ``f(x, speed, ground) -> x_dot`` for one parameter set.
 
         The quantities and the inverse mass matrix are computed once; ``x`` may be
         (n,) or (n, M) with ``speed`` and ``ground`` scalars or (M,) arrays.
         """
-        key = ("field", tuple(sorted(options.items())))
-        system = self._system(options)
-        self.vector_field(np.zeros(len(system.states)), 1.0, params, options)  # compile
-        force, mass = self._cache()[key]
-        values, batch = self._quantity_values(params, system)
+        force, mass = self._compiled_field(options)
+        values, batch = self._quantity_values(params, self._system(options))
         if batch != 1:
             raise ValueError("field_function takes one parameter set")
         values = [float(v[0]) for v in values]
         inv = np.linalg.inv(np.asarray(mass(*values), dtype=float))
 
         def f(x: np.ndarray, speed: Any, ground: Any = 0.0) -> np.ndarray:
+            x = np.asarray(x, dtype=float)
             rows = force(*x, speed, *values, ground)
-            shape = np.shape(x)[1:]
-            return inv @ np.array([np.broadcast_to(np.asarray(r, dtype=float), shape)
+            return inv @ np.array([np.broadcast_to(np.asarray(r, dtype=float), x.shape[1:])
                                    for r in rows])
 
         return f
@@ -370,23 +378,7 @@ class Model(ABC):
             Lateral velocity of the runway under the tire [m/s] (models with a
             ``ground`` input; ignored otherwise).
         """
-        key = ("field", tuple(sorted(options.items())))
-        cache = self._cache()
-        system = self._system(options)
-        if key not in cache:
-            g = [system.ground] if system.ground is not None else [sp.Dummy("g")]
-            args = [*system.states, system.speed, *system.quantities, *g]
-            cache[key] = (sp.lambdify(args, list(system.force), modules="numpy", cse=True),
-                          sp.lambdify(list(system.quantities), system.mass, modules="numpy"))
-        force, mass = cache[key]
-        values, batch = self._quantity_values(params, system)
-        if batch != 1:
-            raise ValueError("vector_field takes one parameter set")
-        values = [float(v[0]) for v in values]
-        x = np.asarray(x, dtype=float)
-        f = np.array([np.broadcast_to(np.asarray(c, dtype=float), x.shape[1:])
-                      for c in force(*x, speed, *values, ground)])
-        return np.linalg.solve(np.asarray(mass(*values), dtype=float), f)
+        return self.field_function(params, options)(x, speed, ground)
 
     def charpoly_coefficients(self, options: Mapping[str, str]):
         """Characteristic polynomial ``det(lambda E - J(V))`` in symbolic form.
