@@ -8,6 +8,8 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from .errors import InputError
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
@@ -27,3 +29,13 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     finally:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
+
+
+def check_suffix(option: str, path: str | None, *allowed: str) -> None:
+    """Raise :class:`InputError` unless ``path`` (if given) ends in one of ``allowed``.
+
+    The one check of every output file named on the command line, so a wrong
+    type is refused before any work is done and nothing is written.
+    """
+    if path and Path(path).suffix.lower() not in allowed:
+        raise InputError(f"{option} {path}: unsupported file type (use {' or '.join(allowed)})")

@@ -18,6 +18,7 @@ from rich import box
 from rich.console import Console
 from rich.table import Table
 
+from ._io import check_suffix
 from .errors import InputError
 from .parameters import DEFAULT_SOURCE, Gear, load_source, parse_assignment, preset_names
 
@@ -109,8 +110,8 @@ def analyze(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = None,
     from .stability import critical_speeds
 
     gear = _gear(source, set_, tire, option)
-    if not no_plot and not plot.lower().endswith(".png"):
-        raise InputError(f"--plot {plot}: the figure is a PNG file (use .png)")
+    if not no_plot:
+        check_suffix("--plot", plot, ".png")
     result = critical_speeds(gear, vmin=vmin, vmax=vmax)
     console = _console()
     _summary(console, gear, result)
@@ -324,9 +325,8 @@ def map_cmd(source: SourceArg = None,
     if not out:
         raise InputError("--out: an output file (.nc or .csv) is required")
     check_output_path(out)
-    for name, path, ext in (("--boundary", boundary, ".csv"), ("--plot", plot, ".png")):
-        if path and not path.lower().endswith(ext):
-            raise InputError(f"{name} {path}: use a {ext} file")
+    check_suffix("--boundary", boundary, ".csv")
+    check_suffix("--plot", plot, ".png")
     gear = _gear(source, set_, tire, option)
     axes = _axes_from_grid(gear, grid)
     if len(axes) != 2:
@@ -604,9 +604,8 @@ def simulate(source: SourceArg = None,
     from .simulation import parse_runway
     from .simulation import simulate as run_simulation
 
-    for name, path, ext in (("--out", out, ".csv"), ("--plot", plot, ".png")):
-        if path and not path.lower().endswith(ext):
-            raise InputError(f"{name} {path}: use a {ext} file")
+    check_suffix("--out", out, ".csv")
+    check_suffix("--plot", plot, ".png")
     gear = _gear(source, set_, tire, option)
     result = run_simulation(gear, speed=speed, t_end=t_end, dt=dt,
                             x0=_assignments(x0, "--x0"),
@@ -670,8 +669,7 @@ def bifurcation(source: SourceArg = None,
     if not out:
         raise InputError("--out: an output file (.nc or .csv) is required")
     check_output_path(out)
-    if plot and not plot.lower().endswith(".png"):
-        raise InputError(f"--plot {plot}: use a .png file")
+    check_suffix("--plot", plot, ".png")
     if steps < 2 or not amplitude_max > 0:
         raise InputError("--steps/--amplitude-max: at least 2 steps, a positive amplitude")
     gear = _gear(source, set_, tire, option)
@@ -732,9 +730,8 @@ def test_spectra(file: Annotated[str, typer.Argument(help="UFF (.uff/.unv) or CS
     """Amplitude spectra and main peaks of every channel of a vibrometer file."""
     from .testdata import UNITS, amplitude_spectrum, find_peaks, psd, read_channels
 
-    for name, path, ext in (("--plot", plot, ".png"), ("--psd", psd_out, ".csv")):
-        if path and not path.lower().endswith(ext):
-            raise InputError(f"{name} {path}: use a {ext} file")
+    check_suffix("--plot", plot, ".png")
+    check_suffix("--psd", psd_out, ".csv")
     if peaks < 1:
         raise InputError(f"--peaks: at least 1 (got {peaks})")
     channels = read_channels(file)
@@ -814,8 +811,7 @@ def test_correlate(campaign: Annotated[str, typer.Argument(help="Campaign manife
 
     if order < 2:
         raise InputError(f"--order: at least 2 (got {order})")
-    if plot and not plot.lower().endswith(".png"):
-        raise InputError(f"--plot {plot}: use a .png file")
+    check_suffix("--plot", plot, ".png")
     runs = read_manifest(campaign)
     gear = _gear(source, set_, tire, option)
     r = correlate(gear, runs, fit=fit or [], order=order, fmax=fmax)

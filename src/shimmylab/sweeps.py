@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ._io import atomic_path
+from ._io import atomic_path, check_suffix
 from .errors import InputError, suggest
 from .models import get_model
 from .parameters import Gear, parse_assignment, parse_number
@@ -81,9 +81,8 @@ def parse_grid(text: str, known: Sequence[str]) -> GridAxis:
 
 
 def check_output_path(path: str, allowed: Sequence[str] = OUTPUT_TYPES) -> None:
-    """Raise :class:`InputError` unless ``path`` ends in one of ``allowed``."""
-    if Path(path).suffix.lower() not in allowed:
-        raise InputError(f"--out {path}: unsupported file type (use {' or '.join(allowed)})")
+    """Raise :class:`InputError` unless ``path`` ends in one of ``allowed`` (``--out``)."""
+    check_suffix("--out", path, *allowed)
 
 
 def check_grid_values(gear: Gear, axes: Sequence[GridAxis]) -> None:
