@@ -345,18 +345,25 @@ def _eig_at(poly: PolyMatrix, speed: np.ndarray) -> np.ndarray:
     return np.linalg.eigvals(poly(speed))
 
 
-def _eigen_derivative(poly: PolyMatrix, speed: np.ndarray, lam: np.ndarray) -> np.ndarray:
-    """d lambda/dV for a simple eigenvalue lambda of A(V): u^H A' v / u^H v."""
-    a = poly(speed).astype(complex)
+def eigen_sensitivity(a: np.ndarray, lam: np.ndarray, da: np.ndarray) -> np.ndarray:
+    """First-order change of a simple eigenvalue: ``u^H dA v / u^H v``.
+
+    ``u``, ``v`` are the left and right null vectors of ``A - lambda I`` (from
+    its SVD); works on batches (..., n, n).
+    """
     n = a.shape[-1]
-    shifted = a - lam[..., None, None] * np.eye(n)
+    shifted = a.astype(complex) - lam[..., None, None] * np.eye(n)
     u_mat, _sv, vh = np.linalg.svd(shifted)
     u = u_mat[..., :, -1]
     v = vh[..., -1, :].conj()
-    da = poly.derivative(speed)
     num = np.einsum("...i,...ij,...j->...", u.conj(), da, v)
     den = np.einsum("...i,...i->...", u.conj(), v)
     return num / den
+
+
+def _eigen_derivative(poly: PolyMatrix, speed: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """d lambda/dV for a simple eigenvalue lambda of A(V)."""
+    return eigen_sensitivity(poly(speed), lam, poly.derivative(speed))
 
 
 def _select(eigs: np.ndarray, hopf: bool) -> np.ndarray:

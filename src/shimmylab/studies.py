@@ -286,17 +286,13 @@ def sensitivity(gear: Gear, axis: StudyAxis, *, vmin: float | None = None,
     v = crit[0]
     fd = (crit[2] - crit[1]) / (2 * h) if np.all(np.isfinite(crit[1:])) else float("nan")
     # implicit route: d Re(lambda) along p (matrices at p +- h, same V) and along V
-    from .stability import _eigen_derivative, _select
+    from .stability import _eigen_derivative, _select, eigen_sensitivity
 
     a0 = poly.take(np.array([0]))
     lam = _select(np.linalg.eigvals(a0(np.array([v]))), True)
     dlam_dv = _eigen_derivative(a0, np.array([v]), lam)[0]
     da = (poly.take(np.array([2]))(np.array([v])) - poly.take(np.array([1]))(np.array([v])))
-    da = da[0] / (2 * h)
-    shifted = a0(np.array([v]))[0] - lam[0] * np.eye(poly.n)
-    u_mat, _s, vh = np.linalg.svd(shifted)
-    left, right = u_mat[:, -1], vh[-1].conj()
-    dlam_dp = (left.conj() @ da @ right) / (left.conj() @ right)
+    dlam_dp = eigen_sensitivity(a0(np.array([v])), lam, da / (2 * h))[0]
     deriv = float(-dlam_dp.real / dlam_dv.real)
     return {"critical_speed_m_s": float(v), "derivative": deriv, "derivative_fd": float(fd),
             "elasticity": float(deriv * p0 / v) if p0 else float("nan")}
