@@ -458,3 +458,26 @@ def test_cli_method_option(capsys, tmp_path):
                 "--method", "spectral"])
     err = capsys.readouterr().err
     assert code == 2 and err.startswith("error: --method: ")
+
+
+def test_a_branch_by_collocation_imports_neither_xarray_nor_scipy_integrate():
+    """A limit-cycle branch needs neither (0.5 s of imports: the process would be slower than
+    AUTO-07p's whole run); datasets and the shooting route import them where used."""
+    import json
+    import subprocess
+    import sys
+
+    code = """
+import json, sys
+from shimmylab import load_source
+from shimmylab.nonlinear.orbits import continue_orbits
+b = continue_orbits(load_source("thota-5dof"), 9.70835, steps=4)
+print(json.dumps({"orbits": len(b.speed),
+                  "modules": [m for m in ("xarray", "pandas", "scipy.integrate")
+                              if m in sys.modules]}))
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["orbits"] >= 2 and out["modules"] == []

@@ -47,7 +47,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sps
 from numpy.polynomial import polynomial as P
-from scipy.optimize import linear_sum_assignment
 from scipy.sparse.linalg import splu
 
 from shimmylab.linear.hopf import lyapunov_coefficient
@@ -703,6 +702,8 @@ def _nontrivial(mult: np.ndarray) -> np.ndarray:
 
 def _track(prev: np.ndarray, new: np.ndarray) -> np.ndarray:
     """``new`` reordered to follow ``prev`` by continuity (least total distance)."""
+    from scipy.optimize import linear_sum_assignment  # (all of scipy.optimize: 80 ms)
+
     cost = np.abs(prev[:, None] - new[None, :])
     _r, c = linear_sum_assignment(cost)
     return new[c]

@@ -18,11 +18,9 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import xarray as xr
-from scipy.integrate import solve_ivp
 
 from shimmylab._io import Progress, base_attrs, report
 from shimmylab.errors import InputError, suggest
@@ -45,6 +43,9 @@ from shimmylab.nonlinear.simulation import (
     primary_state,
 )
 from shimmylab.results import DatasetResult, Result
+
+if TYPE_CHECKING:  # xarray and scipy.integrate are imported where used: a branch by
+    import xarray as xr  # collocation needs neither (0.5 s of a 1 s process)
 
 __all__ = ["PeriodicBranch", "BifurcationResult", "SteadyStates", "BRANCH_ENDS", "METHODS",
            "CycleBifurcation",
@@ -162,6 +163,8 @@ def _flow(field_: GearField, x0: np.ndarray, period: float, v: float, *, rtol=1e
         phi = y[n:n + n * n].reshape(n, n)
         s = y[n + n * n:]
         return np.concatenate([field_.f(x, v), (jac @ phi).ravel(), jac @ s + field_.dv(x, v)])
+
+    from scipy.integrate import solve_ivp
 
     y0 = np.concatenate([x0, np.eye(n).ravel(), np.zeros(n)])
     sol = solve_ivp(rhs, (0.0, period), y0, method="DOP853", rtol=rtol, atol=rtol * 1e-3)
@@ -425,6 +428,8 @@ class SteadyStates(Result):
 
     def to_xarray(self) -> xr.Dataset:
         """As an :class:`xarray.Dataset` over (speed, initial amplitude), with units."""
+        import xarray as xr
+
         dims = ("speed", "initial_amplitude")
         return xr.Dataset(
             {"amplitude": (dims, self.amplitude, {"units": "rad"}),
@@ -669,6 +674,8 @@ def bifurcation(gear: Gear, *, param: str = "V", start: float | None = None,
         unit = gear.model.Parameters.unit(param)
         attrs[param] = {"units": "1" if unit in ("-", "") else unit,
                         "long_name": gear.model.Parameters.description(param) or param}
+    import xarray as xr
+
     ds = xr.Dataset({k: ("orbit", np.asarray(v, dtype=bool if k == "stable" else None),
                          attrs[k])
                      for k, v in rows.items()},

@@ -26,17 +26,18 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
-import xarray as xr
-from scipy.integrate import solve_ivp
 
 from shimmylab._io import Progress, report
 from shimmylab.errors import InputError, suggest
 from shimmylab.linear.stability import MAX_SPEED, eigenvalues, has_inverse_speed, linearise
 from shimmylab.models import Gear, parse_number
 from shimmylab.results import Result
+
+if TYPE_CHECKING:  # imported where used (not needed by the limit-cycle solvers)
+    import xarray as xr
 
 __all__ = ["Runway", "SimulationResult", "simulate", "classify", "integrate_ensemble",
            "primary_state", "parse_runway"]
@@ -226,6 +227,8 @@ class SimulationResult(Result):
 
     def to_xarray(self) -> xr.Dataset:
         """Time x state as an :class:`xarray.Dataset`: one variable per state, with units."""
+        import xarray as xr
+
         units = self.state_units or ("",) * len(self.state_names)
         return xr.Dataset(
             {name: ("t", self.x[:, k], {"units": unit, "long_name": f"state {name}",
@@ -385,6 +388,8 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
     blowup.terminal = True  # type: ignore[attr-defined]  # solve_ivp's event attribute
     t_eval = np.linspace(0.0, dt * (rows - 1), rows)
     size = float(np.max(np.abs(start - eq))) or 1.0
+    from scipy.integrate import solve_ivp
+
     try:
         # a step below MIN_STEP of the run cannot come from a response that stays within
         # the limits: LSODA then stops (failed) and the run is called diverged there
