@@ -445,6 +445,11 @@ POINT_NEWTON_ITERATIONS = 30
 POINT_NEWTON_STEP = 1e-13
 #: finite-difference step of l1's gradient (scaled plane)
 L1_STEP = 1e-6
+#: a growth rate below this fraction of the largest |growth| on a seed line or map counts as
+#: zero (no sign): V = 0 of the point-contact tire is marginal, 0 +- rounding
+GROWTH_DEAD_BAND = 1e-9
+#: a codimension-two point's Newton iterate may leave the scaled plane [0, 1]^2 by this much
+PLANE_SLACK = 1e-9
 
 
 class _Lane:
@@ -564,7 +569,7 @@ def _edge_point(plane: _Plane, u: np.ndarray, z: np.ndarray, guess: complex,
         e[free] += de
         if abs(de) < tol:
             g, _grad, lam = plane.residual(e, lam)
-            ok = abs(g) < 1e-8 * max(1.0, abs(lam)) and 0.0 <= e[free] <= 1.0
+            ok = abs(g) < TRACE_NEWTON_RESIDUAL * max(1.0, abs(lam)) and 0.0 <= e[free] <= 1.0
             return (e.copy(), lam) if ok else None
     return None
 
@@ -610,7 +615,7 @@ def _scan_seeds(plane: _Plane, lines: int, samples: int = SCAN_SAMPLES):
     u = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
     growth = plane.eigs(u).real.max(axis=1).reshape(lines, samples)
     scale = np.nanmax(np.abs(growth)) if growth.size else 1.0
-    sign = np.sign(np.where(np.abs(growth) < 1e-9 * scale, 0.0, growth))
+    sign = np.sign(np.where(np.abs(growth) < GROWTH_DEAD_BAND * scale, 0.0, growth))
     for i in range(lines):
         found = []
         for j in np.flatnonzero(np.abs(np.diff(sign[i])) == 2):
@@ -627,9 +632,8 @@ def _map_edges(plane: _Plane, grid: xr.Dataset):
     """Grid edges across which the map's growth rate changes sign: (a, b) scaled."""
     names = plane.names
     growth = grid.growth_rate.transpose(*names).values
-    # sign with a dead band: V = 0 of the point-contact tire is marginal (0 +- rounding)
     scale = np.nanmax(np.abs(growth)) if growth.size else 1.0
-    sign = np.sign(np.where(np.abs(growth) < 1e-9 * scale, 0.0, growth))
+    sign = np.sign(np.where(np.abs(growth) < GROWTH_DEAD_BAND * scale, 0.0, growth))
     xs = (grid[names[0]].values - plane.lo[0]) / plane.span[0]
     ys = (grid[names[1]].values - plane.lo[1]) / plane.span[1]
     for axis in (0, 1):
@@ -911,7 +915,7 @@ def _solve_two(plane: _Plane, u: np.ndarray, g1: complex, g2: complex):
         except np.linalg.LinAlgError:
             return None
         u, g1, g2 = u + du, lam[0], lam[1]
-        if not np.all(np.isfinite(u)) or np.any(np.abs(u - 0.5) > 0.5 + 1e-9):
+        if not np.all(np.isfinite(u)) or np.any(np.abs(u - 0.5) > 0.5 + PLANE_SLACK):
             return None
         if np.linalg.norm(du) < POINT_NEWTON_STEP:
             g, _grad, lam, _eigs = plane.residuals(np.array([u, u]), np.array([g1, g2]))
@@ -935,7 +939,7 @@ def _solve_gh(plane: _Plane, u: np.ndarray, lam: complex):
         except np.linalg.LinAlgError:
             return None
         u = u + du
-        if not np.all(np.isfinite(u)) or np.any(np.abs(u - 0.5) > 0.5 + 1e-9):
+        if not np.all(np.isfinite(u)) or np.any(np.abs(u - 0.5) > 0.5 + PLANE_SLACK):
             return None
         if np.linalg.norm(du) < POINT_NEWTON_STEP:
             break
