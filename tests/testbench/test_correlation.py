@@ -171,3 +171,25 @@ def test_correlate_bad_input(seed_campaign, capsys, extra, fragment):
     assert run(["test", "correlate", str(seed_campaign), *extra]) == 2
     out, err = capsys.readouterr()
     assert out == "" and err.count("\n") == 1 and fragment in err, err
+
+
+def test_result_dicts_are_json_ready_like_every_other_result():
+    """A value the identification could not give (NaN) is None in to_dict, as in the Result
+    mixin of the other layers, so the --json objects are strict JSON."""
+    import json
+    import math
+
+    from shimmylab.testbench.correlation import CorrelationRow, DampingExtrapolation, Mode
+
+    nan = math.nan
+    row = CorrelationRow(50.0, 11.8, nan, 11.7, 0.05)
+    assert row.to_dict()["test_damping_ratio"] is None
+    assert row.to_dict()["model_damping_ratio"] == 0.05
+    mode = Mode(nan, 0.1, 1e-3)
+    json.dumps([row.to_dict(), mode.to_dict()], allow_nan=False)
+    fit = DampingExtrapolation(critical_speed_m_s=nan, std_m_s=math.inf, coefficients=(1.0, nan),
+                               degree=1, speeds_m_s=(10.0, 20.0), damping_ratios=(0.1, nan))
+    d = fit.to_dict()
+    assert d["critical_speed_m_s"] is None and d["std_m_s"] is None
+    assert d["coefficients"] == [1.0, None] and d["damping_ratios"] == [0.1, None]
+    json.dumps(d, allow_nan=False)

@@ -32,6 +32,7 @@ import numpy as np
 from shimmylab.errors import InputError
 from shimmylab.linear.stability import critical_speeds, eigenvalues
 from shimmylab.models import Gear
+from shimmylab.results import jsonable
 from shimmylab.testbench._checks import OptionError, band, choice, esc, integer, number
 from shimmylab.testbench.files import Channel, Run
 
@@ -68,7 +69,7 @@ class Mode:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict of the fields."""
-        return asdict(self)
+        return jsonable(asdict(self))
 
 
 @dataclass(frozen=True)
@@ -110,7 +111,7 @@ class ModeSet:
         """JSON-ready dict: settings and ``modes``."""
         d = asdict(self)
         d["modes"] = [m.to_dict() for m in self.modes]
-        return d
+        return jsonable(d)
 
     def to_pandas(self):
         """A :class:`pandas.DataFrame`, one row per mode."""
@@ -251,10 +252,10 @@ class DampingExtrapolation:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (tuples as lists)."""
-        return {"critical_speed_m_s": self.critical_speed_m_s, "std_m_s": self.std_m_s,
-                "coefficients": list(self.coefficients), "degree": self.degree,
-                "speeds_m_s": list(self.speeds_m_s),
-                "damping_ratios": list(self.damping_ratios)}
+        return jsonable({"critical_speed_m_s": self.critical_speed_m_s, "std_m_s": self.std_m_s,
+                         "coefficients": list(self.coefficients), "degree": self.degree,
+                         "speeds_m_s": list(self.speeds_m_s),
+                         "damping_ratios": list(self.damping_ratios)})
 
     def to_pandas(self):
         """A :class:`pandas.DataFrame` of the fitted points and the fit at each."""
@@ -349,7 +350,7 @@ class CalibratedParameter:
         """JSON-ready dict (``ci95`` as a list)."""
         d = asdict(self)
         d["ci95"] = list(self.ci95)
-        return d
+        return jsonable(d)
 
 
 @dataclass
@@ -392,8 +393,8 @@ class Calibration:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict: ``parameters``, ``residual_rms``, ``evaluations``."""
-        return {"parameters": [p.to_dict() for p in self.parameters],
-                "residual_rms": self.residual_rms, "evaluations": self.evaluations}
+        return jsonable({"parameters": [p.to_dict() for p in self.parameters],
+                         "residual_rms": self.residual_rms, "evaluations": self.evaluations})
 
     def to_pandas(self):
         """A :class:`pandas.DataFrame`, one row per parameter."""
@@ -534,9 +535,9 @@ class ModeTrack:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict: one entry per run."""
-        return {"runs": [{"speed_m_s": v, "file": f, **m.to_dict()}
-                         for v, m, f in zip(self.speeds_m_s, self.modes, self.files,
-                                            strict=True)]}
+        return jsonable({"runs": [{"speed_m_s": v, "file": f, **m.to_dict()}
+                                  for v, m, f in zip(self.speeds_m_s, self.modes, self.files,
+                                                     strict=True)]})
 
     def to_pandas(self):
         """A :class:`pandas.DataFrame`, one row per run."""
@@ -604,7 +605,7 @@ class CorrelationRow:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict of the fields."""
-        return asdict(self)
+        return jsonable(asdict(self))
 
 
 @dataclass(frozen=True)
@@ -658,7 +659,7 @@ class CorrelationResult:
             out["calibration"] = {**self.calibration.to_dict(),
                                   "rows": [r.to_dict() for r in self.calibrated_rows],
                                   "critical_speed_m_s": self.calibrated_critical_speed_m_s}
-        return out
+        return jsonable(out)
 
     def to_pandas(self):
         """A :class:`pandas.DataFrame` of the rows (calibrated model columns added)."""

@@ -36,6 +36,7 @@ import numpy as np
 from shimmylab.errors import InputError
 from shimmylab.models import Gear
 from shimmylab.nonlinear.simulation import MAX_ROWS, simulate
+from shimmylab.results import jsonable
 from shimmylab.testbench._checks import OptionError, esc, integer, number
 from shimmylab.testbench.files import MIN_SAMPLES, Channel, write_csv, write_uff
 
@@ -106,7 +107,7 @@ class RigRun:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict of the fields."""
-        return asdict(self)
+        return jsonable(asdict(self))
 
 
 @dataclass(frozen=True)
@@ -134,8 +135,8 @@ class RigCampaign:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (paths as strings)."""
-        return {"manifest": str(self.manifest), "folder": str(self.folder),
-                "runs": [r.to_dict() for r in self.runs]}
+        return jsonable({"manifest": str(self.manifest), "folder": str(self.folder),
+                         "runs": [r.to_dict() for r in self.runs]})
 
     def to_pandas(self):
         """A :class:`pandas.DataFrame`, one row per file."""

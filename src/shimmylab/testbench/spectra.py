@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from shimmylab.errors import InputError
+from shimmylab.results import jsonable
 from shimmylab.testbench._checks import OptionError, band, choice, integer, number
 from shimmylab.testbench.files import MIN_SAMPLES, QUANTITIES, UNITS, Channel, Run
 
@@ -97,8 +98,8 @@ class Spectrum:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict of the fields (arrays as lists) and ``unit``."""
         d = {k: v for k, v in asdict(self).items() if k not in ("frequency", "amplitude")}
-        return {**d, "unit": self.unit, "frequency_hz": self.frequency.tolist(),
-                "amplitude": self.amplitude.tolist()}
+        return jsonable({**d, "unit": self.unit, "frequency_hz": self.frequency.tolist(),
+                         "amplitude": self.amplitude.tolist()})
 
     def to_pandas(self):
         """A :class:`pandas.Series` of amplitudes indexed by ``frequency_hz``."""
@@ -156,8 +157,8 @@ class PowerSpectrum:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict of the fields (arrays as lists) and ``unit``."""
         d = {k: v for k, v in asdict(self).items() if k not in ("frequency", "density")}
-        return {**d, "unit": self.unit, "frequency_hz": self.frequency.tolist(),
-                "density": self.density.tolist()}
+        return jsonable({**d, "unit": self.unit, "frequency_hz": self.frequency.tolist(),
+                         "density": self.density.tolist()})
 
     def to_pandas(self):
         """A :class:`pandas.Series` of the density indexed by ``frequency_hz``."""
@@ -317,7 +318,7 @@ class Peak:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict of the fields."""
-        return asdict(self)
+        return jsonable(asdict(self))
 
 
 @dataclass(frozen=True)
@@ -354,8 +355,8 @@ class PeakList:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict: the settings and ``peaks``."""
-        return {"quantity": self.quantity, "unit": self.unit, "fmin_hz": self.fmin_hz,
-                "fmax_hz": self.fmax_hz, "peaks": [p.to_dict() for p in self.peaks]}
+        return jsonable({"quantity": self.quantity, "unit": self.unit, "fmin_hz": self.fmin_hz,
+                         "fmax_hz": self.fmax_hz, "peaks": [p.to_dict() for p in self.peaks]})
 
     def to_pandas(self):
         """A :class:`pandas.DataFrame`, one row per peak."""
@@ -521,7 +522,7 @@ class SummaryRow:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict of the fields (the columns of ``summary.csv``)."""
-        return asdict(self)
+        return jsonable(asdict(self))
 
 
 @dataclass(frozen=True)
@@ -553,10 +554,11 @@ class CampaignSummary:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict: settings and ``rows`` (no spectra; ``fmax_hz`` None for none)."""
-        return {"fmin_hz": self.fmin_hz,
-                "fmax_hz": None if math.isinf(self.fmax_hz) else self.fmax_hz,
-                "highpass_hz": self.highpass_hz, "window": self.window, "detrend": self.detrend,
-                "rows": [r.to_dict() for r in self.rows]}
+        return jsonable({"fmin_hz": self.fmin_hz,
+                         "fmax_hz": None if math.isinf(self.fmax_hz) else self.fmax_hz,
+                         "highpass_hz": self.highpass_hz, "window": self.window,
+                         "detrend": self.detrend,
+                         "rows": [r.to_dict() for r in self.rows]})
 
     def to_pandas(self):
         """A :class:`pandas.DataFrame` of the rows (the ``summary.csv`` table)."""
