@@ -160,8 +160,11 @@ class SweepResult(DatasetResult):
     dataset : xarray.Dataset
         One dimension per axis (coordinates in the parameters' SI units);
         ``critical_speed`` [m/s] and ``critical_frequency`` [Hz] (NaN: no
-        destabilizing crossing up to vmax), ``stable_at_vmin``,
-        ``n_crossings``; the gear, options and speed range in the attributes.
+        destabilizing crossing up to vmax), ``stable_at_vmin`` (float: 1.0
+        stable, 0.0 unstable, NaN where ``unresolved``: no result; ``null``
+        in :meth:`to_dict`), ``n_crossings`` (-1 where ``unresolved``: no
+        result), ``unresolved`` (bool); the gear, options and speed range in
+        the attributes.
     """
 
     dataset: Any

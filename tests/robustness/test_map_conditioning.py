@@ -139,7 +139,8 @@ def test_sweep_flags_what_the_engine_cannot_resolve():
     assert not flag[k1 <= 1e20].any() and flag[k1 >= 1e30].all()
     assert np.isnan(ds.critical_speed.values[flag]).all()
     assert np.isnan(ds.critical_frequency.values[flag]).all()
-    assert (ds.n_crossings.values[flag] == -1).all() and not ds.stable_at_vmin.values[flag].any()
+    assert (ds.n_crossings.values[flag] == -1).all()
+    assert np.isnan(ds.stable_at_vmin.values[flag]).all()  # no stability value: not 0
     # the resolved points: the Hurwitz route, an independent one, gives the same speeds
     for i in np.nonzero(~flag)[0]:
         r = critical_speeds(GEAR.with_values(K1=float(k1[i])), vmin=0.0, vmax=200.0,

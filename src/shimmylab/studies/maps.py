@@ -74,7 +74,8 @@ MAP_ATTRS: dict[str, dict[str, str]] = {
     "least_stable_mode_rank": {"units": "1", "long_name": "which mode is least stable: its "
                                "rank by frequency among the oscillatory modes at that point "
                                "(1 = lowest frequency); 0 = a real, non-oscillatory "
-                               "eigenvalue; -1 = unresolved"},
+                               "eigenvalue; -1 = no result, never a rank (unresolved, or "
+                               "V = 0 where A(V) has 1/V terms)"},
     "unresolved": {"units": "1", "long_name": "the least stable mode cannot be resolved in "
                    "double precision at this point (conditioning): the eigenvalues are not "
                    f"finite, an entry of A(V) exceeds {MAX_ENTRY:g}, or the largest real part "
@@ -138,7 +139,7 @@ def map_task(task: dict) -> dict[str, np.ndarray]:
     the largest real part lies within that floor of zero while the floor
     exceeds :data:`MARGINAL_GROWTH`; within a smaller floor the point is
     marginal and its growth rate and damping ratio are 0. A 1/V model at
-    V = 0 is not defined: NaN, not flagged.
+    V = 0 is not defined: NaN, mode rank -1, not flagged.
     """
     model = resolve_model(task["model"])
     with np.errstate(all="ignore"):
@@ -171,7 +172,7 @@ def map_task(task: dict) -> dict[str, np.ndarray]:
         out[key] = np.where(marginal, 0.0, out[key])
     for key in ("growth_rate", "damping_ratio", "frequency"):
         out[key] = np.where(unresolved | undefined, np.nan, out[key])
-    out["mode"] = np.where(unresolved, -1, out["mode"]).astype(np.int32)
+    out["mode"] = np.where(unresolved | undefined, -1, out["mode"]).astype(np.int32)
     out["unresolved"] = unresolved
     return out
 

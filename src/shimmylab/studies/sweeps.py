@@ -63,7 +63,7 @@ from shimmylab.models.registry import model_ref, resolve_model
 __all__ = ["GridAxis", "Grid", "parse_grid", "sweep", "run_chunks", "executor",
            "write_dataset", "check_output_path", "critical_task", "check_size", "check_disk",
            "MAX_POINTS", "RESULT_BYTES_PER_POINT", "CRITICAL_ATTRS", "parameter_attrs",
-           "UNRESOLVED_ATTRS", "unresolved_note"]
+           "UNRESOLVED_ATTRS", "unresolved_note", "no_stability"]
 
 OUTPUT_TYPES = (".nc", ".csv")
 
@@ -578,7 +578,14 @@ def critical_task(task: dict) -> dict[str, np.ndarray]:
         ``params`` (parameter arrays of its points), ``options``, ``vmin`` and ``vmax`` [m/s];
         optional ``on_unresolved``: ``"raise"`` (default: a point the engine cannot
         resolve refuses the chunk, named) or ``"flag"`` (it is returned unresolved:
-        NaN speed and frequency, ``stable_at_vmin`` False, ``n_crossings`` -1).
+        NaN speed, frequency and ``stable_at_vmin``, ``n_crossings`` -1).
+
+    Returns
+    -------
+    dict
+        Arrays over the chunk's points, as :data:`CRITICAL_ATTRS` describes them:
+        ``stable_at_vmin`` is float (1.0 stable, 0.0 unstable, NaN no result) and
+        ``n_crossings`` int32 (-1: no result); ``unresolved`` (bool).
     """
     model = resolve_model(task["model"])
     with np.errstate(all="ignore"):  # an overflow is the engine's to flag
@@ -596,28 +603,45 @@ def critical_task(task: dict) -> dict[str, np.ndarray]:
     bad = ~batch.resolved
     return {"critical_speed": np.where(bad, np.nan, batch.critical_speed),
             "critical_frequency": np.where(bad, np.nan, batch.critical_frequency),
-            "stable_at_vmin": batch.stable_at_vmin & ~bad,
+            "stable_at_vmin": no_stability(batch.stable_at_vmin, bad),
             "n_crossings": np.where(bad, -1, np.sum(np.isfinite(batch.speed), axis=1))
             .astype(np.int32),
             "unresolved": bad}
 
 
-#: units and long names of the variables of a critical-speed sweep (netCDF and CSV)
-CRITICAL_ATTRS: dict[str, dict[str, str]] = {
+def no_stability(stable: np.ndarray, unresolved: np.ndarray) -> np.ndarray:
+    """``stable_at_vmin`` as a sweep stores it: 1.0 stable, 0.0 unstable, NaN no result.
+
+    Parameters
+    ----------
+    stable : ndarray of bool
+        The engine's ``stable_at_vmin`` (meaningless where ``unresolved``).
+    unresolved : ndarray of bool
+        The points without a result.
+    """
+    return np.where(unresolved, np.nan, np.asarray(stable, dtype=float))
+
+
+#: units and long names of the variables of a critical-speed sweep (netCDF and CSV);
+#: ``stable_at_vmin`` is float so that an unresolved point carries no value (NaN: an
+#: empty CSV cell, the netCDF fill value, ``null`` in JSON), never the 0 of "unstable"
+CRITICAL_ATTRS: dict[str, dict[str, Any]] = {
     "critical_speed": {"units": "m/s", "long_name": "critical shimmy speed: the lowest "
-                       "destabilizing crossing in (vmin, vmax] (NaN: none)"},
+                       "destabilizing crossing in (vmin, vmax] (NaN: none, or unresolved)"},
     "critical_frequency": {"units": "Hz", "long_name": "frequency of the mode that loses "
-                           "stability at the critical shimmy speed (NaN: none)"},
+                           "stability at the critical shimmy speed (NaN: none, or "
+                           "unresolved)"},
     "stable_at_vmin": {"units": "1", "long_name": "equilibrium stable just above vmin "
-                       "(1: yes, 0: no)"},
+                       "(1: yes, 0: no, NaN (an empty CSV cell): unresolved, no result)",
+                       "flag_values": np.array([0.0, 1.0]), "flag_meanings": "false true"},
     "n_crossings": {"units": "1", "long_name": "number of stability-boundary crossings in "
-                    "(vmin, vmax]"},
+                    "(vmin, vmax] (-1: unresolved, no result, never a count)"},
 }
 #: the flag of a sweep's points that the engine cannot resolve (:func:`sweep`)
 UNRESOLVED_ATTRS = {"units": "1", "long_name": "the crossings cannot be resolved in double "
                     "precision at this point (conditioning): the engine's post-checks failed "
-                    "on the requested route and on the general one; critical_speed and "
-                    "critical_frequency are NaN there, stable_at_vmin is 0 and n_crossings "
+                    "on the requested route and on the general one; critical_speed, "
+                    "critical_frequency and stable_at_vmin are NaN there and n_crossings "
                     "-1, none of them a result (1: unresolved, 0: resolved)"}
 
 
@@ -771,7 +795,8 @@ def sweep(gear: Gear, axes: Sequence[GridAxis], *, vmin: float | None = None,
     -------
     xarray.Dataset
         ``critical_speed`` [m/s], ``critical_frequency`` [Hz] (NaN: none in the
-        range), ``stable_at_vmin``, ``n_crossings``; one dimension per axis;
+        range), ``stable_at_vmin`` (float: 1.0 stable, 0.0 unstable, NaN no
+        result), ``n_crossings`` (-1: no result); one dimension per axis;
         ``unresolved`` (bool, :data:`UNRESOLVED_ATTRS`): the points whose
         crossings fail the engine's post-checks
         (:func:`shimmylab.linear.stability.critical_speeds_batch`), NaN there,
@@ -806,6 +831,11 @@ def sweep(gear: Gear, axes: Sequence[GridAxis], *, vmin: float | None = None,
     data = {name: (dims, np.concatenate([p[name] for p in parts]).reshape(shape),
                    dict(attrs))
             for name, attrs in {**CRITICAL_ATTRS, "unresolved": UNRESOLVED_ATTRS}.items()}
+    # again here: chunks resumed from a store written before stable_at_vmin was float held
+    # False (0) at unresolved points
+    flag = data["unresolved"][1]
+    data["stable_at_vmin"] = (dims, no_stability(data["stable_at_vmin"][1], flag),
+                              data["stable_at_vmin"][2])
     coords = {a.name: (a.name, a.values, parameter_attrs(gear, a.name)) for a in axes}
     attrs = {**base_attrs(gear), "speed_range_m_s": [vmin, vmax],
              "description": "lowest destabilizing crossing in (vmin, vmax] at each grid point"}
