@@ -591,23 +591,20 @@ DesignPlotOpt = Annotated[str | None, typer.Option(
 
 @design_app.command("damper")
 def design_damper(source: SourceArg = None, speed: SpeedReq = REQUIRED, margin_: MarginOpt = 1.0,
-                  param: Annotated[str, typer.Option(
-                      "--param", help="The damping parameter to size (its unit is the "
-                                      "model's, e.g. Csh [N m s/rad]).")] = "Csh",
+                  param: Annotated[str | None, typer.Option(
+                      "--param", help="The damping coefficient to size, one the model "
+                                      "declares, in its unit (default: the model's first: Csh "
+                                      "[N m s/rad] for xiao2025).", show_default=False)] = None,
                   range_: RangeOpt = None, set_: SetOpt = None, tire: TireOpt = None,
                   option: OptionOpt = None, vmin: VminOpt = None,
                   json_: JsonOpt = False, plot: DesignPlotOpt = None,
                   quiet: QuietOpt = False) -> None:
     """Smallest damper damping that keeps the gear stable up to margin x speed."""
-    from shimmylab.errors import suggest
     from shimmylab.studies.design import minimum_damper
 
     _check_design(speed, margin_, vmin)
     check_plot_path(plot)
     gear = _gear(source, set_, tire, option)
-    names = gear.model.Parameters.names()
-    if param not in names:
-        raise InputError(f"--param: unknown parameter '{param}'{suggest(param, names)}")
     given = _range(range_, (0.0, 1.0)) if range_ is not None else None
     with flags({"param": "--param", "range_": "--range" + (f" {range_}" if range_ else "")}), \
             progress_bar(quiet) as progress:

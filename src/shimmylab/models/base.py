@@ -349,6 +349,10 @@ class Model(ABC):
     #: the displacement states are the keys (default: every state not named ``*_dot``,
     #: labelled by its name)
     dof_labels: ClassVar[dict[str, str]] = {}
+    #: the parameters that are viscous damping coefficients [N s/m or N m s/rad], which a
+    #: damper-sizing study (``design damper``) may scan; the first is its default; ():
+    #: none (the study refuses the model)
+    damping_parameters: ClassVar[tuple[str, ...]] = ()
 
     @abstractmethod
     def quantities(self, p: Mapping[str, Any]) -> dict[str, Any]:

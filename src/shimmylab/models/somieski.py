@@ -75,6 +75,8 @@ class Somieski1997(Model):
     state_names = ("psi", "psi_dot", "lambda")
     state_units = ("rad", "rad/s", "m")
     dof_labels: ClassVar[dict[str, str]] = {"psi": "torsion", "lambda": "tire"}
+    #: the torsional damping (negative by the convention; kappa, N m^2/rad, acts as kappa/V)
+    damping_parameters: ClassVar[tuple[str, ...]] = ("k",)
 
     def mode_scales(self, p: Mapping[str, Any]) -> dict[str, tuple[float, float]]:
         """(Iz, |c|) of torsion; the massless string's lateral stiffness cFa Fz / sigma."""

@@ -95,12 +95,15 @@ class Thota(Model):
                                 "beta", "beta_dot", "lambda")
             self.state_units = ("rad", "rad/s", "rad", "rad/s",  # type: ignore[misc]
                                 "rad", "rad/s", "m")
+            # torsional damping first (design damper's default); kappa acts as kappa/V
+            self.damping_parameters = ("cpsi", "cdelta", "cbeta")  # type: ignore[misc]
         else:
             self.name, self.Parameters = "thota-5dof", Thota5Parameters  # type: ignore[misc]
             self.title = "Thota et al. (2009): torsion, lateral bending, tire"  # type: ignore[misc]
             self.state_names = ("psi", "psi_dot", "delta", "delta_dot",  # type: ignore[misc]
                                 "lambda")
             self.state_units = ("rad", "rad/s", "rad", "rad/s", "m")  # type: ignore[misc]
+            self.damping_parameters = ("cpsi", "cdelta")  # type: ignore[misc]
 
     dof_labels: ClassVar[dict[str, str]] = {"psi": "torsion", "delta": "lateral bending",
                                             "beta": "longitudinal bending", "lambda": "tire"}

@@ -236,6 +236,10 @@ class Xiao2025(Model):
     #: the test rig's vibrometer measures the strut's lateral velocity
     measured_state: ClassVar[str | None] = "y_dot"
     map_axes: ClassVar[tuple[str, ...]] = ("Lg", "Csh")
+    #: the shimmy damper first (design damper's default), then the strut's, brace's and
+    #: tire's viscous damping (Cq, the quadratic damper's coefficient, is not viscous)
+    damping_parameters: ClassVar[tuple[str, ...]] = ("Csh", "Ctheta", "Cs", "C1", "CDelta",
+                                                     "Cphi")
     dof_labels: ClassVar[dict[str, str]] = {"y": "lateral bending", "theta": "torsion",
                                             "Delta": "tire"}
     needs: ClassVar[dict[tuple[str, str], tuple[str, ...]]] = {

@@ -281,10 +281,25 @@ def limit_value(gear: Gear, axis: StudyAxis, *, speed: float, margin_: float = 1
                        scan_stable_at_vmin=scan.stable_at_vmin.copy())
 
 
-def minimum_damper(gear: Gear, *, speed: float, margin_: float = 1.0, param: str = "Csh",
+def _accepts(gear: Gear, param: str, value: float) -> bool:
+    """Whether the gear's model accepts ``param = value`` (its bounds and rules)."""
+    try:
+        gear.with_values(**{param: value})
+    except InputError:
+        return False
+    return True
+
+
+def minimum_damper(gear: Gear, *, speed: float, margin_: float = 1.0, param: str | None = None,
                    range_: tuple[float, float] | None = None,
                    vmin: float | None = None, progress: Progress | None = None) -> LimitResult:
     """The smallest damping of ``param`` that keeps the gear stable up to margin x speed.
+
+    ``param`` must be one of the viscous damping coefficients the model
+    declares (:attr:`Model.damping_parameters`). A coefficient that the model's
+    sign convention makes negative (Somieski's ``k``) is scanned from
+    ``-5 x |nominal|`` to 0, and the smallest damping is then the *largest*
+    passing value (``kind = "maximum"``, said in the result's ``note``).
 
     Parameters
     ----------
@@ -294,10 +309,12 @@ def minimum_damper(gear: Gear, *, speed: float, margin_: float = 1.0, param: str
         Highest operating speed [m/s].
     margin_ : float
         Required ratio of critical speed to ``speed`` (>= 1).
-    param : str
-        The damping parameter to size (default the shimmy damper ``Csh``).
+    param : str, optional
+        The damping coefficient to size, one of ``gear.model.damping_parameters``
+        (default: the first of them; ``Csh``, the shimmy damper, for xiao2025).
     range_ : (float, float), optional
-        Scanned range (the parameter's unit); default 0 to 5 x nominal (at least 1).
+        Scanned range (the parameter's unit); default 0 to 5 x nominal (at least 1),
+        or -5 x |nominal| to 0 for a negative coefficient.
     vmin : float, optional
         Lowest speed of interest [m/s] (default: the model's).
     progress : callable, optional
@@ -306,17 +323,50 @@ def minimum_damper(gear: Gear, *, speed: float, margin_: float = 1.0, param: str
     Returns
     -------
     LimitResult
+
+    Raises
+    ------
+    InputError
+        ``param`` unknown, not a damping coefficient of the model, not given,
+        or without effect on the gear's linear equations; a range the gear does
+        not accept.
     """
-    names = gear.model.Parameters.names()
+    model = gear.model
+    names = model.Parameters.names()
+    declared = tuple(model.damping_parameters)
+    if param is None:
+        if not declared:
+            raise InputError(f"param: model {model.name} declares no damping coefficient to "
+                             "size (Model.damping_parameters)")
+        param = declared[0]
     if param not in names:
         raise InputError(f"param: unknown parameter '{param}'{suggest(param, names)}")
-    nominal = gear.values()[param]
-    lo, hi = range_ if range_ is not None else (0.0, max(5 * abs(nominal), 1.0))
+    if param not in declared:
+        raise InputError(f"param: '{param}' is not a damping coefficient of model {model.name}; "
+                         f"damping parameters: {', '.join(declared) or 'none declared'}")
+    nominal = gear.values().get(param)
+    if nominal is None:
+        raise InputError(f"param: {param} is not given for this gear")
+    # the model's sign convention: negative if the gear has it so, or accepts only that
+    negative = nominal < 0 or (nominal == 0 and not _accepts(gear, param, 1.0)
+                               and _accepts(gear, param, -1.0))
+    reach = max(5 * abs(nominal), 1.0)
+    default = (-reach, 0.0) if negative else (0.0, reach)
+    lo, hi = range_ if range_ is not None else default
     gear.check_scan(param, lo, hi, default=range_ is None)
-    axis = StudyAxis(param, gear.model.Parameters.description(param) or param,
-                     gear.model.Parameters.unit(param), nominal, lo, hi)
-    return limit_value(gear, axis, speed=speed, margin_=margin_, kind="minimum", vmin=vmin,
-                       progress=progress)
+    note = (f"{param} is negative by the model's convention (more damping: more negative): the "
+            "smallest damping is the largest passing value" if negative else "")
+    axis = StudyAxis(param, model.Parameters.description(param) or param,
+                     model.Parameters.unit(param), nominal, lo, hi, note=note)
+    ends = axis.params(gear, np.array([lo, hi]))
+    poly = model.linear_coefficients({**gear.values(), **ends}, gear.options)
+    if all(np.array_equal(c[0], c[-1]) for c in poly.coefficients.values()):
+        options = ", ".join(f"{k}={v}" for k, v in gear.options.items())
+        raise InputError(f"param: {param} has no effect on this gear's linear equations (with "
+                         f"its values{' and options ' + options if options else ''}); "
+                         "nothing to size")
+    return limit_value(gear, axis, speed=speed, margin_=margin_,
+                       kind="maximum" if negative else "minimum", vmin=vmin, progress=progress)
 
 
 def maximum_strut(gear: Gear, *, speed: float, margin_: float = 1.0,
