@@ -41,13 +41,13 @@ from shimmylab.models import Gear as _GearData
 from shimmylab.models import load_source
 from shimmylab.nonlinear.orbits import BifurcationResult, bifurcation
 from shimmylab.nonlinear.simulation import Runway, SimulationResult, simulate
-from shimmylab.results import DatasetResult
-from shimmylab.studies.boundary import BoundaryCurve, HopfCurves, boundary_curves, hopf_curves
+from shimmylab.results import DatasetResult, jsonable
+from shimmylab.studies.boundary import BoundaryCurve, CodimTwoPoint, HopfCurves, hopf_curves
 from shimmylab.studies.gsa import SensitivityResult, global_sensitivity
 from shimmylab.studies.maps import stability_map
 from shimmylab.studies.reliability import ReliabilityResult
 from shimmylab.studies.reliability import reliability as _reliability
-from shimmylab.studies.sweeps import GridAxis, executor, finish_chunks
+from shimmylab.studies.sweeps import GridAxis, check_output_path, executor, finish_chunks
 from shimmylab.studies.sweeps import sweep as _sweep
 from shimmylab.studies.uncertainty import MonteCarloResult, UncertaintySpec, load_spec, monte_carlo
 
@@ -180,13 +180,39 @@ class MapResult(DatasetResult):
     dataset : xarray.Dataset
         ``growth_rate`` [1/s] (largest real part of the eigenvalues),
         ``damping_ratio`` [-], ``frequency`` [Hz] of the least stable mode.
+    boundary : HopfCurves or None
+        The stability-boundary curves by continuation with the first Lyapunov
+        coefficient along them and their codimension-two points
+        (:func:`shimmylab.studies.boundary.hopf_curves` seeded by the map: the
+        curves ``shimmylab map --boundary`` writes); None when not traced
+        (``boundary=False``, a :func:`logspace` axis, or not two axes).
     curves : list of BoundaryCurve
-        Stability-boundary curves by continuation (empty if not asked for).
+        ``boundary.curves`` (empty when not traced); each with ``l1`` [-],
+        ``criticality`` and ``others_unstable`` per point.
+    points : list of CodimTwoPoint
+        ``boundary.points``: the HH, GH and ZH points (empty when not traced).
     """
 
     dataset: Any
-    curves: list[BoundaryCurve]
+    boundary: HopfCurves | None = None
     _figure = "shimmylab.plots.studies:map_result_figure"
+
+    @property
+    def curves(self) -> list[BoundaryCurve]:
+        """The boundary curves (``boundary.curves``; empty when not traced)."""
+        return [] if self.boundary is None else self.boundary.curves
+
+    @property
+    def points(self) -> list[CodimTwoPoint]:
+        """The codimension-two points (``boundary.points``; empty when not traced)."""
+        return [] if self.boundary is None else self.boundary.points
+
+    def to_dict(self) -> dict[str, Any]:
+        """The dataset as a JSON-ready dict (``xarray.Dataset.to_dict``) and, under the key
+        ``"boundary"``, the curves and points (:meth:`HopfCurves.to_dict`; None if not
+        traced). ``xarray.Dataset.from_dict`` reads it back, ignoring ``"boundary"``."""
+        return {**super().to_dict(),
+                "boundary": None if self.boundary is None else jsonable(self.boundary.to_dict())}
 
 
 # --------------------------------------------------------------------------- the gear
@@ -525,9 +551,13 @@ def sweep(gear: _GearData, *, vmin: float | None = None, vmax: float | None = No
 
 def stability_map_of(gear: _GearData, *, speed: float | None = None, boundary: bool = True,
                      chunk: int = 25000, workers: int | None = None,
-                     scheduler: str | None = None, progress: Progress | None = None,
+                     scheduler: str | None = None, out: str | None = None,
+                     allow_large: bool = False, progress: Progress | None = None,
                      **axes: Span) -> MapResult:
     """Stability map: the least stable mode over two axes, and the boundary curves.
+
+    The command line's ``shimmylab map`` is this function (it adds only the
+    files and the text).
 
     Parameters
     ----------
@@ -536,26 +566,46 @@ def stability_map_of(gear: _GearData, *, speed: float | None = None, boundary: b
     speed : float, optional
         Fixed speed [m/s] when neither axis is ``V``.
     boundary : bool
-        Also trace the stability-boundary curves by continuation (needs two
-        linear axes: none is traced on a :func:`logspace` axis, whose shading
-        shows the boundary).
+        Also trace the stability-boundary curves by continuation, with the first
+        Lyapunov coefficient along them and their HH, GH and ZH points
+        (:func:`shimmylab.studies.boundary.hopf_curves`, seeded by the map's sign
+        changes as well as by the exact crossings on 25 parameter lines). Needs
+        two linear axes: none is traced on a :func:`logspace` axis, whose
+        shading shows the boundary.
     chunk, workers, scheduler, progress
-        As for :func:`sweep`.
+        As for :func:`sweep`; ``progress`` is also told
+        ``("tracing the boundary curves", 0, None)`` before the tracing.
+    out : str, optional
+        File the map is written to (``.nc`` or ``.csv``), as for :func:`sweep`:
+        completed chunks are kept beside it so that a killed run resumes; the
+        file is written (atomically) once the map and its curves are done.
+    allow_large : bool
+        Lift the size limit :data:`shimmylab.studies.sweeps.MAX_POINTS`.
     **axes : Span
         ``V=linspace(0, 200, 201)`` and/or parameter axes; dimensions keep this order.
 
     Returns
     -------
     MapResult
+        The map and, in ``boundary``, its curves (``curves``) and codimension-two
+        points (``points``).
     """
     grid = _axes(axes)
+    if out is not None:  # refused before any work
+        check_output_path(out)
     with executor(scheduler=scheduler, workers=workers) as runner:
-        ds = stability_map(gear, grid, speed=speed, chunk=chunk, runner=runner,
-                           progress=progress)
-    linear = not any(getattr(a, "log", False) for a in grid)  # curves trace on linear axes
-    curves = (boundary_curves(gear, grid[0], grid[1], speed=speed, grid=ds)
-              if boundary and len(grid) == 2 and linear else [])
-    return MapResult(ds, curves)
+        ds = stability_map(gear, grid, speed=speed, chunk=chunk, out=out, runner=runner,
+                           progress=progress, allow_large=allow_large)
+    linear = not any(a.log for a in grid)  # curves trace on linear axes
+    traced = None
+    if boundary and len(grid) == 2 and linear:
+        if progress is not None:
+            progress("tracing the boundary curves", 0, None)
+        traced = hopf_curves(gear, grid[0], grid[1], speed=speed, grid=ds)
+    if out is not None:
+        write_dataset(ds, out)
+        finish_chunks(out)
+    return MapResult(ds, traced)
 
 
 def _spec(gear: _GearData, spec: str | UncertaintySpec) -> UncertaintySpec:

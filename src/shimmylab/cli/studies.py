@@ -180,9 +180,8 @@ def map_cmd(source: SourceArg = None,
             workers: WorkersOpt = None, quiet: QuietOpt = False,
             allow_large: AllowLargeOpt = False) -> None:
     """Stability map: least stable mode over two axes, and the boundary curves."""
-    from shimmylab.studies.boundary import hopf_curves
-    from shimmylab.studies.maps import stability_map
-    from shimmylab.studies.sweeps import check_output_path, executor, finish_chunks, write_dataset
+    from shimmylab.api import Span, stability_map_of
+    from shimmylab.studies.sweeps import check_output_path
 
     if not out:
         raise InputError("--out: an output file (.nc or .csv) is required")
@@ -203,27 +202,22 @@ def map_cmd(source: SourceArg = None,
         raise InputError(f"--boundary: the boundary curves are traced on linear axes; "
                          f"--grid {logged[0]}=log:... is not supported (the map's shading "
                          "shows the boundary; give a linear range to trace it)")
+    # the same axes, as the API takes them (typed Any: they are keyword arguments)
+    spans: dict[str, Any] = {a.name: Span(a.start, a.stop, a.count, a.log) for a in axes}
     with progress_bar(quiet) as progress:
-        with executor(scheduler=scheduler, workers=workers) as runner:
-            ds = stability_map(gear, axes, speed=speed, chunk=chunk, out=out, runner=runner,
-                               progress=progress, allow_large=allow_large)
-        curves, points = [], []
+        # the map (written to --out) and, for --boundary or --plot, its Hopf curves
+        result = stability_map_of(gear, speed=speed, boundary=bool(boundary or plot),
+                                  chunk=chunk, workers=workers, scheduler=scheduler, out=out,
+                                  allow_large=allow_large, progress=progress,
+                                  **spans)
         if plot and logged:
             print(f"note: no boundary curves drawn on the log axis {logged[0]} (they are "
                   "traced on linear axes); the shading shows the boundary", file=sys.stderr)
-        elif boundary or plot:
-            if progress is not None:
-                progress("tracing the boundary curves", 0, None)
-            traced = hopf_curves(gear, axes[0], axes[1], speed=speed, grid=ds)
-            curves, points = traced.curves, traced.points
-    write_dataset(ds, out)
-    finish_chunks(out)
+    ds, curves = result.dataset, result.curves
     if boundary:
         _write_curves(curves, [(a.name, _axis_unit(gear, a.name)) for a in axes], boundary)
     if plot:
-        from shimmylab.plots.studies import map_figure
-
-        save_figure(map_figure(ds, curves, axes[0].name, axes[1].name, points=points), plot)
+        save_figure(result.plot(), plot)
     resolved = ~ds.unresolved.values
     unstable = float(np.mean(ds.growth_rate.values[resolved] > 0))  # never all unresolved
     msg = f"{out}: {ds.growth_rate.size} points, {100 * unstable:.1f} % unstable"
@@ -347,7 +341,7 @@ def boundary_cmd(source: SourceArg = None,
     if plot:
         from shimmylab.plots.studies import hopf_curves_figure
 
-        save_figure(hopf_curves_figure(result), plot)
+        save_figure(hopf_curves_figure(result, gear=gear), plot)
     if json_:
         from shimmylab.results import jsonable  # NaN (l1 not defined) -> null: valid JSON
 

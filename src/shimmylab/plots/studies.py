@@ -6,15 +6,16 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
-from matplotlib.colors import TwoSlopeNorm
+from matplotlib.colors import SymLogNorm
 from matplotlib.figure import Figure
 
+from shimmylab._io import base_attrs
 from shimmylab.linear.stability import critical_speeds
 from shimmylab.plots.common import panels, wrap_title
 from shimmylab.plots.stability import vgf_figure
 
 __all__ = ["study_figure", "map_figure", "sweep_figure", "map_result_figure", "limit_figure",
-           "margin_figure", "hopf_curves_figure", "draw_criticality"]
+           "margin_figure", "hopf_curves_figure", "draw_criticality", "growth_norm"]
 
 #: relative jump of the onset frequency between two study points taken as a change of
 #: the critical mode (the curves are broken there)
@@ -271,13 +272,47 @@ def study_figure(ds: Any, axis: Any, *, ax: Any = None) -> Figure:
     return fig
 
 
+def growth_norm(growth: Any) -> SymLogNorm:
+    """The map's colour scale: symmetric about zero, logarithmic in ``|growth rate|``.
+
+    Both ends are the largest ``|growth rate|`` of the map, so a colour means one
+    magnitude on either side of zero; linear within ``linthresh``, a tenth of the
+    weaker side's extreme (of the largest magnitude if the map has one sign; at
+    least a millionth of it). Two sides of similar size are then drawn nearly
+    linearly (a decade of log scale beyond the linear part), and where one side is
+    150 times the other (thota-7dof's stable side reaches -0.017 1/s, its unstable
+    side 2.5 1/s) the weaker side still spans a decade of colour: stable and
+    unstable cells are told apart, and neither looks as deep as the other.
+
+    Parameters
+    ----------
+    growth : array_like
+        Growth rates [1/s]; NaN (unresolved) ignored.
+
+    Returns
+    -------
+    matplotlib.colors.SymLogNorm
+    """
+    g = np.asarray(growth, float)
+    g = g[np.isfinite(g)]
+    top = float(np.abs(g).max()) if g.size else 0.0
+    if top <= 0.0:
+        top = 1.0  # nothing but exact zeros (or nothing resolved): an arbitrary scale
+    weak = min(-float(g.min()), float(g.max())) if g.size else 0.0  # > 0: both signs
+    linthresh = (weak if weak > 0 else top) / 10
+    return SymLogNorm(max(linthresh, top * 1e-6), linscale=1.0, vmin=-top, vmax=top, base=10)
+
+
 def map_figure(ds: Any, curves: Any, xname: str, yname: str, *, title: str = "",
                ax: Any = None, points: Any = ()) -> Figure:
     """Growth rate of the least stable mode on a plane, with the boundary curves.
 
     Shading: ``growth_rate`` [1/s], the largest real part of the eigenvalues,
-    on a diverging colour scale centred on zero (blue stable, red unstable;
-    each side linear, so the ticks are honest); the black lines are the
+    on a diverging colour scale centred on zero (blue stable, red unstable),
+    symmetric and logarithmic (:func:`growth_norm`): one colour is one
+    ``|growth rate|`` on either side, whatever the two sides' ranges (a gear
+    whose stable side reaches -0.017 1/s and unstable side 2.5 1/s is not drawn
+    as equally deep blue and red), and both sides stay visible; the lines are the
     stability boundary by continuation, each named in the legend by its
     mode (solid: Hopf, dashed: divergence). Where a Hopf curve carries the
     first Lyapunov coefficient (:func:`shimmylab.studies.boundary.hopf_curves`)
@@ -305,9 +340,7 @@ def map_figure(ds: Any, curves: Any, xname: str, yname: str, *, title: str = "",
     matplotlib.figure.Figure
     """
     growth = ds.growth_rate.transpose(yname, xname).values
-    finite = growth[np.isfinite(growth)]
-    lo = float(min(finite.min(), -1e-6)) if finite.size else -1.0
-    hi = float(max(finite.max(), 1e-6)) if finite.size else 1.0
+    norm = growth_norm(growth)
     fig, (a,) = panels(ax, 1, figsize=(7.5, 5.5))
     # cells centred on the grid points; a geometric (log) axis is drawn on a log scale
     sx, sy = axis_scale(ds[xname].values), axis_scale(ds[yname].values)
@@ -317,12 +350,21 @@ def map_figure(ds: Any, curves: Any, xname: str, yname: str, *, title: str = "",
         points = [replace(q, x=float(_to_axes(q.x, sx)), y=float(_to_axes(q.y, sy)))
                   for q in points]
     mesh = a.pcolormesh(cell_edges(xs), cell_edges(ys), growth, shading="flat",
-                        cmap="RdBu_r", norm=TwoSlopeNorm(vmin=lo, vcenter=0.0, vmax=hi))
+                        cmap="RdBu_r", norm=norm)
     _scale_axes(a, sx, sy)
-    bar = fig.colorbar(mesh, ax=a, ticks=[*np.linspace(lo, 0.0, 4), *np.linspace(0.0, hi, 4)[1:]])
+    # ticks: 0, the ends, and between them the decades (1, 2, 5 per decade over fewer than
+    # three), none crowding an end or falling in the linear part
+    assert norm.vmax is not None  # growth_norm sets both ends
+    top, low = float(norm.vmax), float(norm.linthresh)
+    decades = 10.0 ** np.arange(np.floor(np.log10(low)), np.ceil(np.log10(top)))
+    steps = decades if len(decades) > 3 else np.outer(decades, [1.0, 2.0, 5.0]).ravel()
+    steps = steps[(steps >= low) & (steps <= top / 1.6)]
+    ticks = sorted({-top, *-steps, 0.0, *steps, top})
+    bar = fig.colorbar(mesh, ax=a, ticks=ticks)
     bar.ax.set_yticklabels([f"{t:.3g}" for t in bar.get_ticks()])
-    bar.set_label("growth rate of the least stable mode [1/s]\n(blue: stable, red: unstable; "
-                  "each side linear)")
+    bar.set_label(f"growth rate of the least stable mode [1/s]\nblue: stable, red: unstable; "
+                  f"one colour, one |rate|\n(symmetric log scale, linear within "
+                  f"±{norm.linthresh:.2g})", fontsize=9)
     flag = _unresolved(ds, [yname, xname])
     handles = [] if flag is None else \
         [_hatch_unresolved(a, xs, ys, flag)]
@@ -347,9 +389,7 @@ def map_figure(ds: Any, curves: Any, xname: str, yname: str, *, title: str = "",
     a.set_xlabel(_axis_label(ds[xname].attrs.get('long_name', xname), ux, sx))
     a.set_ylabel(_axis_label(ds[yname].attrs.get('long_name', yname), uy, sy))
     attrs = ds.attrs
-    opts = ", ".join(f"{k[7:]} {v}" for k, v in attrs.items() if k.startswith("option_"))
-    model = f"{attrs.get('model', '')}{', ' + opts if opts else ''}"
-    head = title or f"{attrs.get('source', '')} ({model})"
+    head = title or _gear_head(attrs)
     fixed = ds["V"] if "V" in ds.coords and ds["V"].ndim == 0 else None
     extra = f"; fixed speed V = {float(fixed):g} m/s" if fixed is not None else ""
     others = [n for n in (xname, yname) if n != "V"]
@@ -363,7 +403,16 @@ def map_figure(ds: Any, curves: Any, xname: str, yname: str, *, title: str = "",
     return fig
 
 
-def hopf_curves_figure(result: Any, *, ax: Any = None, title: str = "") -> Figure:
+def _gear_head(attrs: Any) -> str:
+    """The gear in a title: ``source (model, options)`` from a dataset's attributes
+    (:func:`shimmylab._io.base_attrs`)."""
+    opts = ", ".join(f"{k[7:]} {v}" for k, v in attrs.items() if k.startswith("option_"))
+    model = f"{attrs.get('model', '')}{', ' + opts if opts else ''}"
+    return f"{attrs.get('source', '')} ({model})"
+
+
+def hopf_curves_figure(result: Any, *, ax: Any = None, title: str = "",
+                       gear: Any = None) -> Figure:
     """Hopf (and divergence) curves in a plane, their subcritical parts and codim-2 points.
 
     Each curve in its own colour, named by its index and mode (solid: Hopf,
@@ -378,7 +427,12 @@ def hopf_curves_figure(result: Any, *, ax: Any = None, title: str = "") -> Figur
     ax : matplotlib Axes or Figure, optional
         Where to draw; a new Figure if None.
     title : str
-        Figure title (default: what is drawn).
+        First title line (default: the gear, as the map's title names it, and what
+        is drawn).
+    gear : Gear, optional
+        The gear the curves are of: its source, model and options head the title
+        (as in :func:`map_figure`); without it (or ``result.source``), the title
+        names no gear.
 
     Returns
     -------
@@ -398,9 +452,11 @@ def hopf_curves_figure(result: Any, *, ax: Any = None, title: str = "") -> Figur
     a.set_ylabel(f"{result.yname} [{result.yunit}]")
     a.grid(alpha=0.3)
     fixed = f" at V = {result.speed:g} m/s" if result.speed is not None else ""
-    a.set_title(wrap_title(title or f"Hopf curves{fixed}: stability boundary in the plane, "
-                           "criticality of the onset and codimension-two points", 110),
-                fontsize=8)
+    head = title or (_gear_head(base_attrs(gear)) if gear is not None
+                     else getattr(result, "source", ""))
+    a.set_title(wrap_title(f"{head + ': ' if head else ''}Hopf curves{fixed} (the stability "
+                           "boundary in the plane), criticality of the onset and "
+                           "codimension-two points", 110), fontsize=8)
     fig.tight_layout()
     return fig
 
@@ -420,7 +476,8 @@ def map_result_figure(result: Any, *, ax: Any = None, title: str = "") -> Figure
     dims = list(result.dataset.growth_rate.dims)
     if len(dims) != 2:
         raise ValueError("a map figure needs a map over two axes")
-    return map_figure(result.dataset, result.curves, dims[0], dims[1], title=title, ax=ax)
+    return map_figure(result.dataset, result.curves, dims[0], dims[1], title=title, ax=ax,
+                      points=result.points)
 
 
 def sweep_figure(result: Any, *, ax: Any = None) -> Figure:
