@@ -117,7 +117,7 @@ class ModeSet:
         """A :class:`pandas.DataFrame`, one row per mode."""
         import pandas as pd
 
-        return pd.DataFrame([m.to_dict() for m in self.modes],
+        return pd.DataFrame([asdict(m) for m in self.modes],
                             columns=["frequency_hz", "damping_ratio", "amplitude"])
 
 
@@ -400,7 +400,7 @@ class Calibration:
         """A :class:`pandas.DataFrame`, one row per parameter."""
         import pandas as pd
 
-        rows = [{**p.to_dict(), "ci95_low": p.ci95[0], "ci95_high": p.ci95[1]}
+        rows = [{**asdict(p), "ci95_low": p.ci95[0], "ci95_high": p.ci95[1]}
                 for p in self.parameters]
         for r in rows:
             del r["ci95"]
@@ -543,8 +543,9 @@ class ModeTrack:
         """A :class:`pandas.DataFrame`, one row per run."""
         import pandas as pd
 
-        return pd.DataFrame(self.to_dict()["runs"],
-                            columns=["speed_m_s", "file", "frequency_hz", "damping_ratio",
+        runs = [{"speed_m_s": v, "file": f, **asdict(m)}
+                for v, m, f in zip(self.speeds_m_s, self.modes, self.files, strict=True)]
+        return pd.DataFrame(runs, columns=["speed_m_s", "file", "frequency_hz", "damping_ratio",
                                      "amplitude"])
 
 
@@ -665,7 +666,7 @@ class CorrelationResult:
         """A :class:`pandas.DataFrame` of the rows (calibrated model columns added)."""
         import pandas as pd
 
-        df = pd.DataFrame([r.to_dict() for r in self.rows])
+        df = pd.DataFrame([asdict(r) for r in self.rows])
         if self.calibrated_rows:
             df["calibrated_frequency_hz"] = [r.model_frequency_hz for r in self.calibrated_rows]
             df["calibrated_damping_ratio"] = [r.model_damping_ratio

@@ -142,7 +142,7 @@ class RigCampaign:
         """A :class:`pandas.DataFrame`, one row per file."""
         import pandas as pd
 
-        return pd.DataFrame([r.to_dict() for r in self.runs],
+        return pd.DataFrame([asdict(r) for r in self.runs],
                             columns=["speed_m_s", "file", "test", "rotation_hz"])
 
 

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -362,7 +362,7 @@ class PeakList:
         """A :class:`pandas.DataFrame`, one row per peak."""
         import pandas as pd
 
-        return pd.DataFrame([p.to_dict() for p in self.peaks],
+        return pd.DataFrame([asdict(p) for p in self.peaks],
                             columns=["frequency_hz", "amplitude", "prominence", "bin"])
 
 
@@ -564,7 +564,7 @@ class CampaignSummary:
         """A :class:`pandas.DataFrame` of the rows (the ``summary.csv`` table)."""
         import pandas as pd
 
-        return pd.DataFrame([r.to_dict() for r in self.rows])
+        return pd.DataFrame([asdict(r) for r in self.rows])
 
     def to_markdown(self) -> str:
         """The summary as a Markdown table, with its conventions stated."""
@@ -653,6 +653,7 @@ def campaign_summary(runs: Iterable[Run], *, fmin: float = 0.0, fmax: float | No
         b = base.amplitude(q)
         return row.amplitude(q) / b if b else math.nan
 
-    rows = [SummaryRow(**{**r.to_dict(), **{f"{q}_ratio": ratio(r, q) for q in QUANTITIES}})
-            for r in rows]
+    ratios: list[dict[str, Any]] = [{f"{q}_ratio": ratio(r, q) for q in QUANTITIES}
+                                    for r in rows]
+    rows = [replace(r, **x) for r, x in zip(rows, ratios, strict=True)]
     return CampaignSummary(tuple(rows), tuple(spectra), lo, hi, highpass_hz, window, detrend)
