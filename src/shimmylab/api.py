@@ -22,14 +22,12 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from shimmylab._io import Progress, write_dataset
 from shimmylab.errors import InputError
-from shimmylab.linear.analytic import RouthHurwitz, routh_hurwitz
-from shimmylab.linear.batch import CriticalTable, critical_speeds_table
 from shimmylab.linear.stability import (
     CriticalSpeedResult,
     EigenResult,
@@ -39,17 +37,21 @@ from shimmylab.linear.stability import (
 )
 from shimmylab.models import Gear as _GearData
 from shimmylab.models import load_source
-from shimmylab.nonlinear.orbits import BifurcationResult, bifurcation
-from shimmylab.nonlinear.simulation import Runway, SimulationResult, simulate
 from shimmylab.results import DatasetResult, jsonable
 from shimmylab.studies.boundary import BoundaryCurve, CodimTwoPoint, HopfCurves, hopf_curves
-from shimmylab.studies.gsa import SensitivityResult, global_sensitivity
 from shimmylab.studies.maps import stability_map
-from shimmylab.studies.reliability import ReliabilityResult
-from shimmylab.studies.reliability import reliability as _reliability
 from shimmylab.studies.sweeps import GridAxis, check_output_path, executor, finish_chunks
 from shimmylab.studies.sweeps import sweep as _sweep
-from shimmylab.studies.uncertainty import MonteCarloResult, UncertaintySpec, load_spec, monte_carlo
+
+if TYPE_CHECKING:  # imported where used: each pulls in SymPy, SciPy's stats or the
+    #               integrators, which a command that does not need them must not pay for
+    from shimmylab.linear.analytic import RouthHurwitz
+    from shimmylab.linear.batch import CriticalTable
+    from shimmylab.nonlinear.orbits import BifurcationResult
+    from shimmylab.nonlinear.simulation import Runway, SimulationResult
+    from shimmylab.studies.gsa import SensitivityResult
+    from shimmylab.studies.reliability import ReliabilityResult
+    from shimmylab.studies.uncertainty import MonteCarloResult, UncertaintySpec
 
 __all__ = ["Gear", "load", "Span", "linspace", "logspace", "sweep", "SweepResult",
            "stability_map_of", "MapResult", "uncertainty", "sensitivity", "reliability"]
@@ -266,6 +268,8 @@ class Gear(_GearData):
         """
         arrays = {k: np.asarray(v) for k, v in values.items()}
         if any(a.ndim > 0 for a in arrays.values()):
+            from shimmylab.linear.batch import critical_speeds_table
+
             return critical_speeds_table(self, arrays, vmin=vmin, vmax=vmax, method=method)
         gear = self.replace(**{k: float(a) for k, a in arrays.items()}) if arrays else self
         return critical_speeds(gear, vmin=vmin, vmax=vmax, method=method, nonlinear=nonlinear)
@@ -292,6 +296,8 @@ class Gear(_GearData):
         -------
         RouthHurwitz
         """
+        from shimmylab.linear.analytic import routh_hurwitz
+
         return routh_hurwitz(self.model, self.options)
 
     def simulate(self, speed: float, t_end: float = 5.0, *, dt: float | None = None,
@@ -320,6 +326,8 @@ class Gear(_GearData):
         SimulationResult
             Times [s], states [SI], and the classification of the response.
         """
+        from shimmylab.nonlinear.simulation import simulate
+
         return simulate(self, speed=speed, t_end=t_end, dt=dt, x0=x0, impulse=impulse,
                         runway=runway, rtol=rtol, atol=atol)
 
@@ -351,6 +359,8 @@ class Gear(_GearData):
             Orbits (amplitude [rad], frequency [Hz], Floquet multipliers,
             stability) per branch, and why each branch ended.
         """
+        from shimmylab.nonlinear.orbits import bifurcation
+
         return bifurcation(self, param=param, start=start, stop=stop, speed=speed,
                            amplitude_max=amplitude_max, steps=steps, method=method)
 
@@ -609,6 +619,8 @@ def stability_map_of(gear: _GearData, *, speed: float | None = None, boundary: b
 
 
 def _spec(gear: _GearData, spec: str | UncertaintySpec) -> UncertaintySpec:
+    from shimmylab.studies.uncertainty import UncertaintySpec, load_spec
+
     if isinstance(spec, UncertaintySpec):
         return spec
     return load_spec(spec, gear)
@@ -653,6 +665,8 @@ def uncertainty(gear: _GearData, spec: str | UncertaintySpec, *, samples: int = 
     MonteCarloResult
     """
     spec = _spec(gear, spec)
+    from shimmylab.studies.uncertainty import monte_carlo
+
     with executor(scheduler=scheduler, workers=workers) as runner:
         res = monte_carlo(gear, spec, samples=samples, required_speed=speed,
                           scenarios=scenarios, sampler=sampler, seed=seed, vmin=vmin, vmax=vmax,
@@ -688,6 +702,8 @@ def sensitivity(gear: _GearData, spec: str | UncertaintySpec, *, method: str = "
         Indices with bootstrap intervals and the local elasticities.
     """
     spec = _spec(gear, spec)
+    from shimmylab.studies.gsa import global_sensitivity
+
     with executor(scheduler=scheduler, workers=workers) as runner:
         res = global_sensitivity(gear, spec, method=method, samples=samples,
                                  scenarios=scenarios, vmin=vmin, vmax=vmax, seed=seed,
@@ -727,6 +743,8 @@ def reliability(gear: _GearData, spec: str | UncertaintySpec, *, speed: float | 
     ReliabilityResult
     """
     spec = _spec(gear, spec)
+    from shimmylab.studies.reliability import reliability as _reliability
+
     with executor(scheduler=scheduler, workers=workers) as runner:
         return _reliability(gear, spec, required_speed=speed, scenarios=scenarios,
                             samples=samples, mc_samples=mc_samples,
