@@ -71,3 +71,28 @@ def test_curves_of_one_mode_shape_are_told_apart_by_frequency():
     assert curve_name(curve([9.13, 10.0, 10.57])) == "torsion, 9.13-10.6 Hz"
     assert curve_name(curve([11.7, 11.7, 11.7])) == "torsion, 11.7 Hz"
     assert curve_name(curve([0.0, 0.0, 0.0], kind="divergence")) == "torsion"
+
+
+def test_no_onset_is_stable_up_to_vmax_only_where_stable_at_vmin():
+    """thota-5dof on 0.5-5 m/s: unstable at 0.5 m/s, restabilised at 1.43, no onset up to
+    5 m/s. Neither figure may call that "stable up to 5 m/s" (they did, from the NaN critical
+    speed alone); a range that starts stable (2-5 m/s) is."""
+    import shimmylab as sl
+    from shimmylab.plots.studies import study_figure, sweep_figure
+    from shimmylab.studies.oneparam import StudyAxis, one_parameter
+
+    gear = sl.load("thota-5dof")
+    cpsi = gear.values()["cpsi"]
+    for vmin, label in ((0.5, "unstable at 0.5 m/s, no onset up to 5 m/s"),
+                        (2.0, "no crossing up to 5 m/s")):
+        res = sl.sweep(gear, vmin=vmin, vmax=5.0, cpsi=sl.linspace(0.8 * cpsi, 1.2 * cpsi, 5))
+        stable0 = res.dataset.stable_at_vmin.values
+        assert np.all(np.isnan(res.dataset.critical_speed.values))
+        assert np.all(stable0 == (vmin > 1.5))  # the engine's own verdict, per point
+        labels = [t.get_text() for t in sweep_figure(res).axes[0].get_legend().get_texts()]
+        assert labels == [label]
+    axis = StudyAxis("cpsi", "torsional damping", "N m s/rad", cpsi, 0.8 * cpsi, 1.2 * cpsi, 5)
+    ds = one_parameter(gear, axis, vmin=0.5, vmax=5.0)
+    fig = study_figure(ds, axis)
+    texts = [t.get_text() for t in fig.axes[0].texts]
+    assert texts and all(t == "unstable at 0.5 m/s, no onset up to 5 m/s" for t in texts)

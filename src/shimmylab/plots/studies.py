@@ -244,16 +244,24 @@ def study_figure(ds: Any, axis: Any, *, ax: Any = None) -> Figure:
         ax2.annotate(f"{freq[k]:.1f} -> {freq[k + 1]:.1f} Hz", (mid, np.nanmax(freq)),
                      fontsize=7, ha="center", va="top", color="0.3")
     none = ~np.isfinite(vcr)
-    if none.any():
-        # every run of points without a crossing, as a band reaching the top of the range
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], none.astype(int), [0]])))
+    # no destabilizing crossing: stable up to vmax only if stable at vmin to begin with
+    stable0 = ds.stable_at_vmin.values == 1 if "stable_at_vmin" in ds else np.ones(none.shape,
+                                                                                   bool)
+    for mask, color, text in ((none & stable0, "tab:green", f"stable up to {hi:g} m/s"),
+                              (none & ~stable0, "tab:red",
+                               f"unstable at {lo:g} m/s, no onset up to {hi:g} m/s")):
+        if not mask.any():
+            continue
+        # every run of such points, as a band reaching the top of the range
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
         for a, b in zip(edges[::2], edges[1::2] - 1, strict=True):
             left = x[a] if a == 0 else 0.5 * (x[a - 1] + x[a])
             right = x[b] if b == len(x) - 1 else 0.5 * (x[b] + x[b + 1])
-            ax1.axvspan(left, right, ymin=0.9, ymax=1.0, color="tab:green", alpha=0.35,
-                        label=f"stable up to {hi:g} m/s" if a == edges[0] else None)
-            ax1.annotate(f"stable up to {hi:g} m/s", (0.5 * (left + right), hi),
-                         ha="center", va="bottom", fontsize=7, color="darkgreen")
+            ax1.axvspan(left, right, ymin=0.9, ymax=1.0, color=color, alpha=0.35,
+                        label=text if a == edges[0] else None)
+            ax1.annotate(text, (0.5 * (left + right), hi), ha="center", va="bottom",
+                         fontsize=7, color=color)
+    if none.any():
         finite = vcr[np.isfinite(vcr)]
         ax1.set_ylim(min(float(finite.min()) if finite.size else lo, lo), hi * 1.08)
     for a in (ax1, ax2):
@@ -511,9 +519,16 @@ def sweep_figure(result: Any, *, ax: Any = None) -> Figure:
         flag = _unresolved(ds, dims)
         bad = np.zeros(x.shape, bool) if flag is None else flag
         none = ~np.isfinite(vcr.values) & ~bad
-        if none.any():  # stable up to vmax: drawn as such, not as a gap
-            a.plot(x[none], np.full(none.sum(), hi), "^", color="tab:green", ms=4,
-                   label=f"no crossing up to {hi:g} m/s")
+        # stable up to vmax only where stable at vmin to begin with
+        stable0 = ds.stable_at_vmin.values == 1 if "stable_at_vmin" in ds else \
+            np.ones(none.shape, bool)
+        if (none & stable0).any():  # stable up to vmax: drawn as such, not as a gap
+            a.plot(x[none & stable0], np.full((none & stable0).sum(), hi), "^",
+                   color="tab:green", ms=4, label=f"no crossing up to {hi:g} m/s")
+        if (none & ~stable0).any():
+            a.plot(x[none & ~stable0], np.full((none & ~stable0).sum(), lo), "v",
+                   color="tab:red", ms=4,
+                   label=f"unstable at {lo:g} m/s, no onset up to {hi:g} m/s")
         if bad.any():  # no result: a grey mark on the axis, never a speed
             a.plot(x[bad], np.full(bad.sum(), lo), "x", color="0.45", ms=5,
                    label=UNRESOLVED_LABEL)
