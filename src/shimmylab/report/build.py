@@ -337,13 +337,13 @@ def build_report(gear: Gear, *, required: float | None = None, uncertainty: str 
             _png(margin_figure(g, marg))))
         tell("minimum damper")
         names = g.model.Parameters.names()
-        if "Csh" in names:
+        if g.model.damping_parameters:  # the model's own damper (its first declared damping)
             try:
                 damper = minimum_damper(g, speed=required)
             except InputError as exc:
                 damper_note = str(exc)
         else:
-            damper_note = f"model {g.model.name} has no shimmy damper Csh"
+            damper_note = f"model {g.model.name} declares no damping parameter to size"
         commands["damper"] = command("design damper", src, *req)
         if damper is not None:
             figures.append(EmbeddedFigure(

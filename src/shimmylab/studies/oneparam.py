@@ -34,7 +34,7 @@ from shimmylab.linear.stability import critical_speeds_batch, speed_range
 from shimmylab.models import Gear
 from shimmylab.models.base import AxisSpec
 from shimmylab.results import Result
-from shimmylab.studies.boundary import boundary_curves
+from shimmylab.studies.boundary import hopf_curves
 from shimmylab.studies.maps import SPEED, stability_map
 from shimmylab.studies.sweeps import (
     CRITICAL_ATTRS,
@@ -672,7 +672,8 @@ def study_maps(gear: Gear, axes: Sequence[StudyAxis], *, vmin: float, vmax: floa
         grid = GridAxis(axis.name, axis.start, axis.stop, axis.count)
         mapper = axis.mapper(gear)
         ds = stability_map(gear, [v, grid], mapper=mapper, runner=runner)
-        curves = boundary_curves(gear, v, grid, grid=ds, mapper=mapper)
+        # the curves with l1 and criticality, as every other map's (hopf_curves)
+        curves = hopf_curves(gear, v, grid, grid=ds, mapper=mapper).curves
         ds[axis.name].attrs.update(units=axis.unit, long_name=axis.label)
         ds.attrs.update(axis_note=axis.note, **rule_attrs(gear))
         out.append((axis, ds, curves))
