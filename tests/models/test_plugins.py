@@ -259,6 +259,10 @@ def _broken_models(caster):
         name = "caster-badneeds"
         needs = {("force", "saturated"): ("Fmx",)}
 
+    class BadDamping(base):
+        name = "caster-baddamping"
+        damping_parameters = ("cc",)
+
     return [
         (Undeclared, "symbol 'Cf' in the equations is not declared"),
         (OtherAssumptions, "symbol 'e' in the equations is not the declared quantity 'e'"),
@@ -280,6 +284,7 @@ def _broken_models(caster):
         (Reordered, "equations() has states (psi, y, psi_dot) but state_names is"),
         (BadName, "'name' must be a non-empty string without spaces or ':'"),
         (BadNeeds, "names unknown parameter 'Fmx'"),
+        (BadDamping, "damping_parameters names 'cc', which is not a parameter"),
     ]
 
 

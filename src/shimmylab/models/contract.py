@@ -18,7 +18,8 @@ The contract (also in the :class:`Model` docstring and ``docs/extending.md``):
    undeclared, the first state in ``rad`` is the shimmy coordinate, and a
    model without one must declare it.
 4. ``options`` maps names to non-empty tuples of strings (the first is the
-   default); ``needs`` refers only to declared options, values and parameters.
+   default); ``needs`` refers only to declared options, values and parameters;
+   ``damping_parameters`` (optional) names parameters.
 5. For every combination of options, ``equations()`` returns a
    :class:`SymbolicSystem` whose states are ``state_names`` in order, whose
    mass matrix is square (n x n), free of the states and of the speed, and
@@ -40,7 +41,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from shimmylab.errors import InputError
+from shimmylab.errors import InputError, suggest
 from shimmylab.models.base import Model, SymbolicSystem
 from shimmylab.models.cache import lazy_module
 from shimmylab.models.parameters import ParameterSet
@@ -158,6 +159,14 @@ def _check_declarations(model: Any) -> None:
         seen.add(state)
     _check_coordinates(model, tuple(names))
     _check_options(model, params)
+    damping = getattr(model, "damping_parameters", ())
+    if not isinstance(damping, tuple | list) or not all(isinstance(d, str) for d in damping):
+        raise InputError(f"{label}: 'damping_parameters' must be a tuple of parameter names"
+                         f" (got {damping!r})")
+    for d in damping:
+        if d not in params.names():
+            raise InputError(f"{label}: damping_parameters names '{d}', which is not a"
+                             f" parameter{suggest(d, params.names())}")
     lo_hi = getattr(model, "speed_range", (0.0, 200.0))
     try:
         lo, hi = (float(v) for v in lo_hi)
