@@ -192,6 +192,10 @@ def map_cmd(source: SourceArg = None,
     if chunk < 1:
         raise InputError(f"--chunk-size: must be at least 1 (got {chunk})")
     check_number("--speed", speed, minimum=0.0, inclusive=True, what="speed")
+    names = [g.partition("=")[0].strip() for g in grid or []]
+    for name in names:  # (the API takes the axes by name: a repeated one would be lost)
+        if names.count(name) > 1:
+            raise InputError(f"--grid {name}: given twice; a map needs two different axes")
     _check_map_speeds(speed, grid)
     gear = _gear(source, set_, tire, option)
     axes = _axes_from_grid(gear, grid)
