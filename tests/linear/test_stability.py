@@ -14,7 +14,7 @@ import pytest
 from gearsets import random_values
 from scipy.optimize import brentq
 
-from shimmylab import critical_speeds, eigenvalues
+from shimmylab import critical_speeds, eigenvalues, load_source
 from shimmylab.errors import InputError
 from shimmylab.linear.analytic import exact_crossings
 from shimmylab.linear.stability import bialternate, critical_speeds_batch
@@ -392,3 +392,47 @@ def test_a_route_that_fails_its_checks_is_replaced_and_says_so(table1, monkeypat
     assert "general route" in r.note
     assert [c.speed_m_s for c in r.crossings] == pytest.approx([151.60718961, 172.02832534],
                                                                rel=1e-8)
+
+
+def test_an_undamped_mode_is_refused_by_name_not_with_a_traceback():
+    """thota-7dof with cbeta = 0: its longitudinal mode sits on the imaginary axis at every
+    speed, so the Hopf pencil is exactly singular at every shift (LinAlgError, once a
+    traceback). The batch flags that configuration alone; the single gear names the mode."""
+    gear = load_source("thota-7dof")
+    base = gear.values()
+    cbeta = np.array([0.0, base["cbeta"], 2 * base["cbeta"]])
+    values = {k: np.full(3, v) for k, v in base.items()} | {"cbeta": cbeta}
+    poly = gear.model.linear_coefficients(values, gear.options)
+    batch = critical_speeds_batch(poly, vmin=2.0, vmax=40.0, on_unresolved="flag")
+    assert batch.resolved.tolist() == [False, True, True]
+    assert "cannot be resolved" in batch.problem[0]
+    for i in (1, 2):  # the other rows as the single-gear route gives them
+        one = critical_speeds(gear.with_values(cbeta=float(cbeta[i])), vmin=2.0, vmax=40.0)
+        assert batch.speed[i][np.isfinite(batch.speed[i])].tolist() == pytest.approx(
+            [c.speed_m_s for c in one.crossings], rel=1e-12)
+    # the eigenvalue on the axis, directly: Re = 0 at three speeds, the same 15.5 Hz
+    eig = [eigenvalues(gear.with_values(cbeta=0.0), v).eigenvalues for v in (5.0, 20.0, 35.0)]
+    assert all(np.min(np.abs(e.real)) == 0.0 for e in eig)
+    with pytest.raises(InputError, match=r"a mode stays on the imaginary axis at every speed "
+                       r"\(15\.53 Hz"):
+        critical_speeds(gear.with_values(cbeta=0.0), vmin=2.0, vmax=40.0)
+
+
+@pytest.mark.parametrize("source", ["xiao2025-table1", "xiao2025-table2"])
+def test_the_zero_eigenvalue_at_rest_is_marginal_not_a_sign(source):
+    """At V = 0 the point-contact tire's invariant gives a zero eigenvalue (conventions.md);
+    rounding made it +7.5e-16 (table 1: "UNSTABLE") or -1.9e-12 1/s (table 2: "stable")."""
+    gear = load_source(source)
+    rest = eigenvalues(gear, 0.0)
+    near_zero = np.abs(rest.eigenvalues.real) <= rest.axis_tol_1_s
+    assert near_zero.sum() == 1 and np.abs(rest.eigenvalues[near_zero]).max() < 1e-8
+    # the invariant of conventions.md: Delta - y - Leff*theta is conserved, so A(0) is
+    # singular: its determinant is zero to rounding
+    a = gear.model.linear_coefficients(gear.values(), gear.options)(np.array([0.0]))[0]
+    lam = np.abs(np.linalg.eigvals(a))
+    assert abs(np.linalg.det(a)) <= 1e-9 * np.prod(np.sort(lam)[1:])
+    assert rest.verdict == "marginal" and not rest.stable
+    assert rest.to_dict()["verdict"] == "marginal"
+    rolling = eigenvalues(gear, 60.0)
+    assert rolling.verdict == "stable" and rolling.stable
+    assert eigenvalues(load_source("xiao2025-table1"), 160.0).verdict == "unstable"

@@ -199,3 +199,18 @@ def test_docs_numbers_and_declarations():
     listed = ", ".join(f"`{n}`" for n in table1.model.damping_parameters)
     assert listed.replace("`Csh`", "`Csh` (the default)") in models
     assert ", ".join(table1.model.damping_parameters) in studies
+
+
+def test_a_scanned_value_the_engine_cannot_resolve_is_named(capsys):
+    """cbeta = 0 leaves thota-7dof's longitudinal mode undamped (on the imaginary axis at every
+    speed): the scan from 0 refuses naming that value (was a LinAlgError traceback)."""
+    gear = load_source("thota-7dof")
+    with pytest.raises(InputError, match=r"^cbeta = 0 \(in the scanned range 0 to "):
+        minimum_damper(gear, speed=20.0, param="cbeta", vmin=2.0)
+    code = run(["design", "damper", "thota-7dof", "--param", "cbeta", "--vmin", "2",
+                "--speed", "20"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("error: cbeta = 0 ") and len(err.splitlines()) == 1
+    # away from 0 the same scan answers (the mode is damped)
+    res = minimum_damper(gear, speed=20.0, param="cbeta", vmin=2.0, range_=(1.0, 200.0))
+    assert res.kind == "minimum"

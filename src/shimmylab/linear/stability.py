@@ -240,6 +240,10 @@ class EigenResult:
     shapes : ModeShapes or None
         Each mode's shape in the displacement states, its dominant degree of
         freedom and its label.
+    axis_tol_1_s : float
+        Real parts within this of zero are on the imaginary axis to rounding
+        (``1000 eps ||A||``, balanced; the engine's sign floor) [1/s]: their
+        sign is not a verdict.
     """
 
     speed_m_s: float
@@ -248,6 +252,7 @@ class EigenResult:
     damping_ratio: np.ndarray
     equilibrium: dict[str, float] = field(default_factory=dict)
     shapes: ModeShapes | None = None
+    axis_tol_1_s: float = 0.0
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -256,14 +261,24 @@ class EigenResult:
 
     @property
     def stable(self) -> bool:
-        """True if every eigenvalue has a negative real part."""
-        return bool(np.all(self.eigenvalues.real < 0))
+        """True if every eigenvalue has a negative real part (beyond rounding)."""
+        return bool(np.all(self.eigenvalues.real < -self.axis_tol_1_s))
+
+    @property
+    def verdict(self) -> str:
+        """``"stable"``, ``"unstable"`` (a real part above rounding) or ``"marginal"`` (none
+        above, one on the axis to rounding: e.g. the zero eigenvalue of a gear at rest)."""
+        if np.any(self.eigenvalues.real > self.axis_tol_1_s):
+            return "unstable"
+        return "stable" if self.stable else "marginal"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict."""
         return {
             "speed_m_s": self.speed_m_s,
             "stable": self.stable,
+            "verdict": self.verdict,
+            "axis_tol_1_s": self.axis_tol_1_s,
             "equilibrium": dict(self.equilibrium),
             "modes": [
                 {"real_1_s": float(ev.real), "imag_rad_s": float(ev.imag),
@@ -569,7 +584,19 @@ def _pencil_panel(coeffs: Mapping[int, np.ndarray], vmin: float, vmax: float) ->
                 r = solved if good.all() else [x[good] for x in solved]
             else:
                 q0 = q[0][good]
-                r = [np.linalg.solve(q0, qj[good]) for qj in q[1:]]
+                try:
+                    r = [np.linalg.solve(q0, qj[good]) for qj in q[1:]]
+                except np.linalg.LinAlgError:
+                    # Q(s) exactly singular at every shift: the determinant vanishes at
+                    # every speed (an undamped mode, Re(lambda) = 0 for all V, or a structural
+                    # zero eigenvalue); no isolated root, so none is reported and the
+                    # post-check's counts decide (a sign on the axis refuses: conditioning)
+                    with np.errstate(all="ignore"):
+                        fine = np.isfinite(np.linalg.cond(q0, 1))
+                    out[idx[~fine]] = np.nan
+                    kept = np.flatnonzero(good)[fine]
+                    idx = idx[fine]
+                    r = [np.linalg.solve(q0[fine], qj[kept]) for qj in q[1:]]
             if d == 1:
                 comp = -r[0]
             else:
@@ -1543,6 +1570,14 @@ def _unresolved(gear: Gear, poly: PolyMatrix, exc: UnresolvedError, vmin: float,
     ref = 0.5 * (lo + hi) if hi > 0 else 1.0
     norm, small = _spread(poly, ref)
     ratio = norm / small if small > 0 else math.inf
+    # a well-scaled gear with an oscillating mode on the axis all along: undamped, not
+    # badly conditioned (thota-7dof with cbeta = 0)
+    undamped = _on_axis_throughout(poly, vmin, vmax) if ratio <= _GEAR_SPREAD else None
+    if undamped is not None and undamped > 0:  # (a zero eigenvalue is not an oscillation)
+        return InputError(f"{_where(gear)}: a mode stays on the imaginary axis at every speed "
+                          f"({undamped:.4g} Hz, Re(lambda) = 0 to {_SIGN_GUARD:g} eps ||A|| "
+                          f"across {vmin:g} to {vmax:g} m/s: a degree of freedom without "
+                          f"damping?); its stability is marginal and cannot be decided")
     if problem == _BUDGET_TEXT or (ratio <= _GEAR_SPREAD and "overflow" not in problem):
         advice = "narrow the range" if vmax > PANEL_RATIO else "choose another range"
         return InputError(f"{span}: {route}the crossings cannot be resolved in double "
@@ -1556,6 +1591,25 @@ def _unresolved(gear: Gear, poly: PolyMatrix, exc: UnresolvedError, vmin: float,
         return InputError(f"{_where(gear)}: {route}{name} = {value:g}: {detail}")
     return InputError(f"{_where(gear)}: {route}the crossings cannot be resolved in double "
                       f"precision ({problem})")
+
+
+def _on_axis_throughout(poly: PolyMatrix, vmin: float, vmax: float) -> float | None:
+    """The frequency [Hz] of an eigenvalue on the imaginary axis (within the sign floor) at
+    a quarter, half and three quarters of the range, the same mode at all three (its
+    frequency within 1 %); None if there is none."""
+    speeds = vmin + np.array([0.25, 0.5, 0.75]) * (min(vmax, PANEL_RATIO) - vmin)
+    with np.errstate(all="ignore"):
+        a = poly.take(np.zeros(3, int))(speeds)
+        if not np.all(np.isfinite(a)):
+            return None
+        eigs = np.linalg.eigvals(a)
+        floor = _SIGN_GUARD * np.finfo(float).eps * _balanced_norm(a)
+    on = [np.abs(e.imag[np.abs(e.real) <= f]) / (2 * np.pi) for e, f in zip(eigs, floor,
+                                                                          strict=True)]
+    for freq in on[0]:
+        if all(np.any(np.abs(o - freq) <= 0.01 * max(freq, 1e-12)) for o in on[1:]):
+            return float(freq)
+    return None
 
 
 #: ``||A|| / min |lambda|`` above which a gear itself (at a speed of its default range)
@@ -1700,6 +1754,8 @@ def eigenvalues(gear: Gear, speed: float) -> EigenResult:
     eigs = modes(np.linalg.eigvals(a)[0])
     mag = np.abs(eigs)
     damping = np.where(mag > 0, -eigs.real / np.where(mag > 0, mag, 1), 0.0)
+    tol = _SIGN_GUARD * np.finfo(float).eps * float(_balanced_norm(a)[0])
     return EigenResult(speed_m_s=float(speed), eigenvalues=eigs,
                        frequency_hz=np.abs(eigs.imag) / (2 * np.pi), damping_ratio=damping,
-                       equilibrium=equilibrium(gear), shapes=mode_shapes(gear, a[0], eigs))
+                       equilibrium=equilibrium(gear), shapes=mode_shapes(gear, a[0], eigs),
+                       axis_tol_1_s=tol)

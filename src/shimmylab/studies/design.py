@@ -23,6 +23,8 @@ from shimmylab._io import Progress, report
 from shimmylab.errors import InputError, suggest
 from shimmylab.linear.stability import (
     MAX_SPEED,
+    CriticalBatch,
+    UnresolvedError,
     critical_speeds,
     critical_speeds_batch,
     speed_range,
@@ -185,11 +187,22 @@ class LimitResult(Result):
                              "stable_at_vmin [-]": self.scan_stable_at_vmin})
 
 
-def _passes(gear: Gear, axis: StudyAxis, values: np.ndarray, vmin: float,
-            target: float) -> np.ndarray:
+def _scan(gear: Gear, axis: StudyAxis, values: np.ndarray, vmin: float,
+          vmax: float) -> CriticalBatch:
+    """The crossings at every scanned value; a value the engine cannot resolve is named."""
     poly = gear.model.linear_coefficients({**gear.values(), **axis.params(gear, values)},
                                           gear.options)
-    batch = critical_speeds_batch(poly, vmin=vmin, vmax=target)
+    try:
+        return critical_speeds_batch(poly, vmin=vmin, vmax=vmax)
+    except UnresolvedError as exc:
+        raise InputError(f"{axis.name} = {values[exc.rows[0]]:g} (in the scanned range "
+                         f"{axis.start:g} to {axis.stop:g} {axis.unit}): {exc.problems[0]}; "
+                         "scan a range without it") from None
+
+
+def _passes(gear: Gear, axis: StudyAxis, values: np.ndarray, vmin: float,
+            target: float) -> np.ndarray:
+    batch = _scan(gear, axis, values, vmin, target)
     return batch.stable_at_vmin & ~np.isfinite(batch.critical_speed)
 
 
@@ -269,9 +282,7 @@ def limit_value(gear: Gear, axis: StudyAxis, *, speed: float, margin_: float = 1
         moved = {k: float(v[0]) for k, v in axis.params(gear, np.array([value])).items()}
         r = critical_speeds(gear.with_values(**moved), vmin=lo, vmax=3 * target)
         crit = r.critical_speed_m_s
-    poly = gear.model.linear_coefficients({**gear.values(), **axis.params(gear, values)},
-                                          gear.options)
-    scan = critical_speeds_batch(poly, vmin=lo, vmax=3 * target)
+    scan = _scan(gear, axis, values, lo, 3 * target)
     return LimitResult(parameter=axis.name, unit=axis.unit, kind=kind, value=value,
                        target_m_s=target, passing_intervals=intervals,
                        range=(float(axis.start), float(axis.stop)),
