@@ -129,9 +129,14 @@ def _summary(console: Console, gear: Gear, result) -> None:
         console.print(_crossing_table(result))
     else:
         console.print("no stability-boundary crossing in the range")
+    # unstable at vmin: the headline must not read as "stable up to the critical speed"
+    if not result.stable_at_vmin:
+        console.print(f"UNSTABLE already just above vmin = {vmin:g} m/s" + (
+            "" if result.crossings else f", and at every speed up to {vmax:g} m/s"))
     if result.critical_speed_m_s is not None:
+        later = "" if result.stable_at_vmin else " (the first onset after vmin)"
         console.print(f"critical shimmy speed: {result.critical_speed_m_s:.4f} m/s at "
-                      f"{result.critical_frequency_hz:.4f} Hz")
+                      f"{result.critical_frequency_hz:.4f} Hz{later}")
         first = next((c for c in result.crossings if c.direction == "destabilizing"), None)
         if first is not None and first.mode:
             console.print(f"critical mode: {first.mode}")

@@ -100,8 +100,10 @@ def eig(source: SourceArg = None,
                          indent=2))
         return
     console = _console()
-    console.print(f"{gear.title or gear.source} at V = {speed:g} m/s: "
-                  f"{'stable' if result.stable else 'UNSTABLE'}")
+    verdict = {"stable": "stable", "unstable": "UNSTABLE",
+               "marginal": f"marginal (an eigenvalue on the imaginary axis to rounding, "
+                           f"|Re| <= {result.axis_tol_1_s:.2g} 1/s)"}[result.verdict]
+    console.print(f"{gear.title or gear.source} at V = {speed:g} m/s: {verdict}")
     if line := _equilibrium(gear, result.equilibrium):
         console.print(line)
     table = Table(box=box.MARKDOWN)
