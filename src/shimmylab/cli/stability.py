@@ -252,30 +252,51 @@ def formula(source: SourceArg = None, tire: TireOpt = None, option: OptionOpt = 
             latex: Annotated[bool, typer.Option(
                 "--latex", help="Print the conditions as LaTeX (no evaluation).")] = False,
             vmin: VminOpt = None, vmax: VmaxOpt = None) -> None:
-    """Routh-Hurwitz critical-speed conditions in symbolic form (SymPy)."""
+    """Routh-Hurwitz critical-speed conditions in symbolic form (SymPy).
+
+    Then, for the gear, the speed polynomials H_(n-1)(V) and a_n(V) and their
+    real roots in (vmin, vmax]: the crossings, in rational arithmetic (a
+    transcendental number of the parameters, such as the cosine of a rake angle,
+    is rounded to 60 digits first).
+    """
     from shimmylab.linear.analytic import exact_crossings, formula_text, hurwitz_speed_polynomial
     from shimmylab.linear.stability import speed_range
 
     gear = _gear(source, set_, tire, option)
-    vmin, vmax = speed_range(gear, vmin, vmax)
+    vmin, vmax = speed_range(gear, vmin, vmax, names=("--vmin", "--vmax"))
     text = formula_text(gear.model, gear.options, latex=latex)
-    print(text, end="")
     if latex:
+        print(text, end="")
         return
-    hp = hurwitz_speed_polynomial(gear)
+    # everything is computed before anything is printed
+    lines = [f"\nEvaluated for {gear.source} (SI units, V in m/s):"]
+    system = gear.model.system(gear.options)
+    if system.equilibrium:
+        x = gear.model.equilibrium(gear.values(), gear.options)[0]
+        lines += [f"  {s} = {x[gear.model.state_names.index(name)]:.17g} (equilibrium)"
+                  for s, name in zip(system.equilibrium_symbols, system.equilibrium,
+                                     strict=True)]
+    try:
+        hp = hurwitz_speed_polynomial(gear)
+        roots = exact_crossings(gear, vmin=vmin, vmax=vmax)
+    except NotImplementedError as exc:
+        # the symbolic conditions above are right; only their evaluation is not possible
+        print(text, end="")
+        print(f"\nnot evaluated for {gear.source}: {exc}")
+        return
     hcoef, acoef = hp.determinant, hp.constant_term
     n = len(gear.model.state_names)
-    print(f"\nEvaluated for {gear.source} (SI units, V in m/s):")
-    print(f"  H_{n - 1}(V) = " + " + ".join(f"({_coef(c)})*V^{j}" for j, c in enumerate(hcoef)))
-    print(f"  a{n}(V) = " + " + ".join(f"({_coef(c)})*V^{j}" for j, c in enumerate(acoef)))
+    lines.append(f"  H_{n - 1}(V) = " +
+                 " + ".join(f"({_coef(c)})*V^{j}" for j, c in enumerate(hcoef)))
+    lines.append(f"  a{n}(V) = " + " + ".join(f"({_coef(c)})*V^{j}" for j, c in enumerate(acoef)))
     if not all(np.isfinite(c) for c in [*hcoef, *acoef]):
-        print("  (coefficients beyond double precision are printed as such; the crossings "
-              "below are exact rational arithmetic)")
-    roots = exact_crossings(gear, vmin=vmin, vmax=vmax)
+        lines.append("  (coefficients beyond double precision are printed as such; the crossings "
+                     "below are rational arithmetic)")
     if not roots:
-        print(f"  no crossing in ({vmin:g}, {vmax:g}] m/s")
-    for r in roots:
-        print(f"  {r.kind} crossing at V = {r.speed_m_s:.10g} m/s, "
-              f"f = {r.frequency_hz:.10g} Hz")
+        lines.append(f"  no crossing in ({vmin:g}, {vmax:g}] m/s")
+    lines += [f"  {r.kind} crossing at V = {r.speed_m_s:.10g} m/s, f = {r.frequency_hz:.10g} Hz"
+              for r in roots]
+    print(text, end="")
+    print("\n".join(lines))
 
 

@@ -16,14 +16,20 @@ are the real roots of one polynomial in V, ``H_{n-1}(V)``, at which
 ``omega^2 > 0``. A root with ``omega^2 < 0`` is a real pair ``+-mu`` (a neutral
 saddle), not a crossing.
 
-:func:`exact_crossings` evaluates all of this in exact rational arithmetic:
-an independent check of the numerical engine in :mod:`shimmylab.stability`.
+:func:`exact_crossings` evaluates all of this in rational arithmetic: an
+independent check of the numerical engine in :mod:`shimmylab.stability`. The
+parameter values (doubles) are taken as exact rationals; where a coefficient
+holds a transcendental number of them (``cos(phi)``, ``tan(phi + beta_eq)`` of a
+rake angle or of an equilibrium value) that number is rounded to a rational of
+60 significant digits first, so that every speed polynomial has rational
+coefficients and its real roots are isolated exactly (SymPy isolates no roots
+over a field such as ``QQ[cos(phi)]``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, lru_cache
 
 import sympy as sp
 
@@ -101,21 +107,86 @@ def routh_hurwitz(model: Model, options: dict[str, str]) -> RouthHurwitz:
     options : dict of str to str
         The model's options (option name -> value).
     """
+    return _routh_hurwitz(model, tuple(sorted(options.items())))
+
+
+@lru_cache(maxsize=32)
+def _routh_hurwitz(model: Model, items: tuple[tuple[str, str], ...]) -> RouthHurwitz:
+    options = dict(items)
     _lam, coeffs = model.charpoly_coefficients(options)
     n = len(coeffs) - 1
     a, hmat, hdet, omega2 = _generic(n)
     system = model.system(options)
     # collect each coefficient by powers of V for a readable affine/polynomial form
     collected = [sp.collect(c, system.speed) for c in coeffs]
-    return RouthHurwitz(model=model.name, options=tuple(sorted(options.items())),
+    return RouthHurwitz(model=model.name, options=items,
                         speed=system.speed, coefficients=collected, a=a,
                         hurwitz_matrix=hmat, hurwitz_determinant=hdet, omega_squared=omega2)
 
 
+#: significant digits to which a transcendental coefficient is rounded (to a rational)
+_DIGITS = 60
+
+
 def _exact_values(gear: Gear) -> dict[sp.Symbol, sp.Rational]:
+    """Quantities and equilibrium values of a gear as exact rationals of their doubles."""
     system = gear.model.system(gear.options)
     q = gear.model.quantities(gear.values())
-    return {s: sp.Rational(float(q[s.name])) for s in system.quantities}
+    out = {s: sp.Rational(float(q[s.name])) for s in system.quantities}
+    if system.equilibrium:
+        x = gear.model.equilibrium(gear.values(), gear.options)[0]
+        names = [s.name for s in system.states]
+        out.update({s: sp.Rational(float(x[names.index(name)]))
+                    for s, name in zip(system.equilibrium_symbols, system.equilibrium,
+                                       strict=True)})
+    return out
+
+
+def _rational(expr: sp.Expr, values: dict[sp.Symbol, sp.Rational]) -> sp.Rational:
+    """A coefficient at ``values``: exact, or rounded to ``_DIGITS`` digits if transcendental."""
+    number = sp.sympify(expr).xreplace(values)
+    if number.is_Rational:
+        return number
+    if number.free_symbols:
+        raise NotImplementedError(
+            "a coefficient depends on " + ", ".join(sorted(map(str, number.free_symbols))) +
+            ", which is neither a model quantity nor an equilibrium value")
+    value = number.evalf(_DIGITS)
+    if not (value.is_Float and value.is_finite):
+        raise NotImplementedError(f"a coefficient is not a finite real number: {number}")
+    return sp.Rational(value)
+
+
+@dataclass(frozen=True)
+class _Evaluated:
+    rh: RouthHurwitz
+    coefficients: tuple[sp.Poly, ...]  # a_0(V) .. a_n(V), rational
+    determinant: sp.Poly  # H_{n-1}(V), rational
+
+
+#: the last few evaluations, by (model, options, parameter values)
+_EVALUATED: dict[tuple, _Evaluated] = {}
+
+
+def _evaluate(gear: Gear) -> _Evaluated:
+    """The speed polynomials of a gear in rational arithmetic (kept for the next call)."""
+    key = (gear.model, tuple(sorted(gear.options.items())), tuple(sorted(gear.values().items())))
+    if key not in _EVALUATED:
+        if len(_EVALUATED) >= 8:
+            _EVALUATED.pop(next(iter(_EVALUATED)))
+        _EVALUATED[key] = _evaluate_now(gear)
+    return _EVALUATED[key]
+
+
+def _evaluate_now(gear: Gear) -> _Evaluated:
+    rh = routh_hurwitz(gear.model, gear.options)
+    values = _exact_values(gear)
+    v = rh.speed
+    coeffs = tuple(sp.Poly([_rational(c, values) for c in sp.Poly(a, v).all_coeffs()], v,
+                           domain=sp.QQ) for a in rh.coefficients)
+    sub = dict(zip(rh.a, [c.as_expr() for c in coeffs], strict=True))
+    hpoly = sp.Poly(sp.expand(rh.hurwitz_determinant.xreplace(sub)), v, domain=sp.QQ)
+    return _Evaluated(rh, coeffs, hpoly)
 
 
 @dataclass(frozen=True)
@@ -159,8 +230,11 @@ def exact_crossings(gear: Gear, *, vmin: float = 0.0, vmax: float = 200.0,
     """Crossing speeds and frequencies in exact rational arithmetic.
 
     The parameter values (after the model's derived quantities, in double
-    precision) are taken as exact rationals; ``H_{n-1}(V)`` and ``a_n(V)`` are
-    then exact rational polynomials whose real roots are isolated exactly.
+    precision) and the model's equilibrium values (Newton's method, double
+    precision) are taken as exact rationals; a transcendental number of them
+    in a coefficient (the cosine of a rake angle, say) is rounded to a rational
+    of 60 significant digits. ``H_{n-1}(V)`` and ``a_n(V)`` are then rational
+    polynomials whose real roots are isolated exactly.
 
     Parameters
     ----------
@@ -176,22 +250,24 @@ def exact_crossings(gear: Gear, *, vmin: float = 0.0, vmax: float = 200.0,
     list of ExactCrossing
         Every crossing in ``(vmin, vmax]``, ordered by speed.
     """
-    rh = routh_hurwitz(gear.model, gear.options)
-    values = _exact_values(gear)
-    v = rh.speed
-    coeffs = [sp.Poly(sp.expand(c.subs(values)), v) for c in rh.coefficients]
-    sub = dict(zip(rh.a, [c.as_expr() for c in coeffs], strict=True))
-    hpoly = sp.Poly(sp.expand(rh.hurwitz_determinant.subs(sub)), v)
+    ev = _evaluate(gear)
+    rh, coeffs, hpoly = ev.rh, ev.coefficients, ev.determinant
     out = []
     lo, hi = sp.Rational(vmin), sp.Rational(vmax)
-    for root in sp.Poly(hpoly, v).real_roots() if hpoly.degree() > 0 else []:
+    for root in hpoly.real_roots() if hpoly.degree() > 0 else []:
         if not (lo < root <= hi):
             continue
-        at = {s: e.subs(v, root) for s, e in sub.items()}
-        w = sp.N(rh.omega_squared.subs(at), digits)
+        # omega^2 at the root to ``digits`` digits: exact arithmetic at a rational within
+        # 10**-(digits + 10) of it (omega^2 is a rational function of the coefficients)
+        near = root.eval_rational(n=digits + 10) if isinstance(root, sp.CRootOf) else root
+        w = rh.omega_squared.xreplace({s: c.eval(near) for s, c in zip(rh.a, coeffs,
+                                                                        strict=True)})
+        if not w.is_Rational:
+            raise NotImplementedError(f"omega^2 is 0/0 at the root V = {float(root):.10g} m/s "
+                                      "of H_(n-1) (a degenerate crossing)")
         if w > 0:
             out.append(ExactCrossing(float(sp.N(root, digits)),
-                                     float(sp.sqrt(w) / (2 * sp.pi)), "hopf"))
+                                     float(sp.sqrt(sp.N(w, digits)) / (2 * sp.pi)), "hopf"))
     an = coeffs[-1]
     for root in an.real_roots() if an.degree() > 0 else []:
         if lo < root <= hi:
@@ -200,7 +276,10 @@ def exact_crossings(gear: Gear, *, vmin: float = 0.0, vmax: float = 200.0,
 
 
 def hurwitz_speed_polynomial(gear: Gear) -> HurwitzPolynomials:
-    """Coefficients (ascending in V) of ``H_{n-1}(V)`` and ``a_n(V)`` for a gear, exact.
+    """Coefficients (ascending in V) of ``H_{n-1}(V)`` and ``a_n(V)`` for a gear.
+
+    Computed in rational arithmetic as in :func:`exact_crossings`, then
+    rounded to double (a coefficient beyond double precision is ``inf``).
 
     Parameters
     ----------
@@ -211,14 +290,9 @@ def hurwitz_speed_polynomial(gear: Gear) -> HurwitzPolynomials:
     -------
     HurwitzPolynomials
     """
-    rh = routh_hurwitz(gear.model, gear.options)
-    values = _exact_values(gear)
-    v = rh.speed
-    sub = {a: sp.expand(c.subs(values)) for a, c in zip(rh.a, rh.coefficients, strict=True)}
-    hpoly = sp.Poly(sp.expand(rh.hurwitz_determinant.subs(sub)), v)
-    an = sp.Poly(sub[rh.a[-1]], v)
-    return HurwitzPolynomials([float(c) for c in reversed(hpoly.all_coeffs())],
-                              [float(c) for c in reversed(an.all_coeffs())])
+    ev = _evaluate(gear)
+    return HurwitzPolynomials([float(c) for c in reversed(ev.determinant.all_coeffs())],
+                              [float(c) for c in reversed(ev.coefficients[-1].all_coeffs())])
 
 
 _LATEX_NAMES = {
@@ -249,6 +323,9 @@ def formula_text(model: Model, options: dict[str, str], *, latex: bool = False) 
         return sp.latex(expr, symbol_names=names) if latex else sp.sstr(expr)
 
     opts = ", ".join(f"{k} = {v}" for k, v in rh.options) or "none"
+    equilibrium = [f"{s} is the equilibrium value of state {name} (F(x) = 0)"
+                   for s, name in zip(system.equilibrium_symbols, system.equilibrium,
+                                      strict=True)]
     lines = []
     if latex:
         lines.append(f"% shimmylab formula: model {model.name} ({opts})")
@@ -258,6 +335,7 @@ def formula_text(model: Model, options: dict[str, str], *, latex: bool = False) 
         lines.append(f"p(\\lambda) = {poly}")
         for k, c in enumerate(rh.coefficients):
             lines.append(f"a_{{{k}}} = {show(c)}")
+        lines.extend(f"% {e}" for e in equilibrium)
         lines.append(f"H_{{{n - 1}}} = \\det {show(rh.hurwitz_matrix)} = "
                      f"{show(rh.hurwitz_determinant)}")
         lines.append(f"V_{{cr}}:\\; H_{{{n - 1}}}(V) = 0,\\quad "
@@ -268,6 +346,7 @@ def formula_text(model: Model, options: dict[str, str], *, latex: bool = False) 
     lines.append(f"Characteristic polynomial det(lambda*E - J(V)) = sum_k a_k lambda^({n}-k):")
     for k, c in enumerate(rh.coefficients):
         lines.append(f"  a{k} = {show(c)}")
+    lines.extend(f"  where {e}" for e in equilibrium)
     lines.append("Routh-Hurwitz: stable iff a0 > 0, a" + str(n) +
                  " > 0 and the leading minors H_1 .. H_" + str(n - 1) +
                  " of the Hurwitz matrix are positive.")
