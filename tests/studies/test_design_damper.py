@@ -214,3 +214,26 @@ def test_a_scanned_value_the_engine_cannot_resolve_is_named(capsys):
     # away from 0 the same scan answers (the mode is damped)
     res = minimum_damper(gear, speed=20.0, param="cbeta", vmin=2.0, range_=(1.0, 200.0))
     assert res.kind == "minimum"
+
+
+def test_a_limit_at_the_end_of_the_scan_is_a_bound_not_the_answer(capsys):
+    """design strut on 0.1-0.2 m: the gear passes all the way (the maximum found on the
+    default range is 0.7008 m), so 0.2 m is a lower bound of the maximum and said so; a
+    minimum damper of 0 on Table 2 is the answer (no damping passes below 0)."""
+    from shimmylab.studies.design import maximum_strut
+
+    gear = load_source("xiao2025-table1")
+    short = maximum_strut(gear, speed=100.0, range_=(0.1, 0.2))
+    full = maximum_strut(gear, speed=100.0)
+    assert short.value == 0.2 and short.at_range_end
+    assert not full.at_range_end and full.value > 0.2
+    # independently: the single-gear engine at the bound and at the true maximum
+    assert critical_speeds(gear.with_values(Lg=0.2), vmin=0, vmax=100.0).critical_speed_m_s \
+        is None
+    assert critical_speeds(gear.with_values(Lg=full.value * 1.001), vmin=0,
+                           vmax=100.0).critical_speed_m_s is not None
+    assert short.to_dict()["at_range_end"] is True
+    assert run(["design", "strut", "--speed", "100", "--range", "0.1:0.2"]) == 0
+    assert "Lg at least 0.2 m: the end of the scanned range" in capsys.readouterr().out
+    zero = minimum_damper(load_source("xiao2025-table2"), speed=100.0)
+    assert zero.value == 0.0 and not zero.at_range_end

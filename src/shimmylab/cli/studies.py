@@ -549,9 +549,14 @@ def _limit_report(gear: Gear, r, json_: bool) -> None:
     if r.value is None:
         print(f"no value of {r.parameter} in {r.range[0]:g} to {r.range[1]:g} {r.unit} passes")
         return
-    print(f"{r.parameter} = {r.value:.6g} {r.unit}"
-          + (f" (critical speed there {r.critical_speed_at_value_m_s:.3f} m/s)"
-             if r.critical_speed_at_value_m_s is not None else ""))
+    if r.at_range_end:  # a bound: the gear still passes at the end of the scan
+        bound = "at least" if r.kind == "maximum" else "at most"
+        print(f"{r.parameter} {bound} {r.value:.6g} {r.unit}: the end of the scanned range, "
+              f"where the gear still passes (widen --range to find the {r.kind})")
+    else:
+        print(f"{r.parameter} = {r.value:.6g} {r.unit}"
+              + (f" (critical speed there {r.critical_speed_at_value_m_s:.3f} m/s)"
+                 if r.critical_speed_at_value_m_s is not None else ""))
     spans = ", ".join(f"{a:.6g} to {b:.6g}" for a, b in r.passing_intervals)
     print(f"passing values in the scanned range: {spans} {r.unit}")
     if r.note:

@@ -154,6 +154,10 @@ class LimitResult(Result):
         (NaN: none, or unstable already at vmin; see ``scan_stable_at_vmin``).
     scan_stable_at_vmin : ndarray of bool
         Stable just above vmin at each scanned value.
+    at_range_end : bool
+        The limit is the end of the scanned range (the gear still passes there, and the
+        model accepts values beyond it): the true limit lies at or beyond ``value``, a
+        bound, not the answer (widen the range).
     """
 
     parameter: str
@@ -169,6 +173,7 @@ class LimitResult(Result):
     scan: np.ndarray = field(default_factory=lambda: np.zeros(0))
     scan_critical_speed_m_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     scan_stable_at_vmin: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    at_range_end: bool = False
     _figure = "shimmylab.plots.studies:limit_figure"
 
     def to_dict(self) -> dict:
@@ -276,6 +281,10 @@ def limit_value(gear: Gear, axis: StudyAxis, *, speed: float, margin_: float = 1
     value = None
     if intervals:
         value = intervals[0][0] if kind == "minimum" else intervals[-1][1]
+    # a limit at the scan's end is a bound unless the model allows nothing beyond it
+    end = float(axis.start) if kind == "minimum" else float(axis.stop)
+    step = 1e-6 * (float(axis.stop) - float(axis.start)) * (-1 if kind == "minimum" else 1)
+    at_end = value is not None and value == end and _beyond_accepted(gear, axis, end + step)
     crit = None
     report(progress, f"critical speed at the {kind} {axis.name}", done, steps)
     if value is not None:
@@ -289,7 +298,20 @@ def limit_value(gear: Gear, axis: StudyAxis, *, speed: float, margin_: float = 1
                        critical_speed_at_value_m_s=crit, note=axis.note, rules=gear.rules(),
                        scan=values, scan_critical_speed_m_s=np.where(
                            scan.stable_at_vmin, scan.critical_speed, np.nan),
-                       scan_stable_at_vmin=scan.stable_at_vmin.copy())
+                       scan_stable_at_vmin=scan.stable_at_vmin.copy(), at_range_end=at_end)
+
+
+def _beyond_accepted(gear: Gear, axis: StudyAxis, value: float) -> bool:
+    """Whether the gear can take ``value`` of the axis (a parameter: its bounds and rules)."""
+    try:
+        axis.params(gear, np.array([value]))
+        gear.model.linear_coefficients({**gear.values(), **axis.params(gear, np.array([value]))},
+                                       gear.options)
+    except (InputError, ValueError, ArithmeticError):
+        return False
+    if axis.name in gear.model.Parameters.names():
+        return _accepts(gear, axis.name, value)
+    return True
 
 
 def _accepts(gear: Gear, param: str, value: float) -> bool:
