@@ -49,6 +49,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 from pydantic import model_validator
 
+from shimmylab.errors import InputError
 from shimmylab.models.base import AxisSpec, Model, SymbolicSystem
 from shimmylab.models.cache import lazy_module
 from shimmylab.models.parameters import ParameterSet, param
@@ -285,6 +286,12 @@ class Xiao2025(Model):
         ``Lg`` under both rules (in :meth:`quantities`).
         """
         out = {**base, **changed}
+        ignored = [k for k in STRUT_COEFFICIENTS if k in changed]
+        if ignored and out.get("E") is not None and options.get("strut", "geometry") == "geometry":
+            # eqs. 7-10 replace them: a value given here would be dropped in silence
+            raise InputError(f"{ignored[0]}: not used when E and G are given (eqs. 7-10 compute "
+                             f"{', '.join(STRUT_COEFFICIENTS)} from E, G, Lg and d); give E and "
+                             "G or these coefficients, not both")
         if (options.get("strut", "geometry") != "geometry" or out.get("E") is not None
                 or not set(STRUT_GEOMETRY) & set(changed)):
             return out
