@@ -436,3 +436,12 @@ def test_the_zero_eigenvalue_at_rest_is_marginal_not_a_sign(source):
     rolling = eigenvalues(gear, 60.0)
     assert rolling.verdict == "stable" and rolling.stable
     assert eigenvalues(load_source("xiao2025-table1"), 160.0).verdict == "unstable"
+
+
+def test_an_unknown_route_is_an_input_error_naming_method():
+    gear = load_source("xiao2025-table1")
+    with pytest.raises(InputError, match=r"^method: 'x' is not a route"):
+        critical_speeds(gear, method="x")
+    with pytest.raises(InputError, match=r"^method: 'x' is not a route"):
+        critical_speeds_batch(gear.model.linear_coefficients(gear.values(), gear.options),
+                              method="x")

@@ -49,6 +49,8 @@ def analyze(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = None,
     from shimmylab.linear.stability import critical_speeds
     from shimmylab.plots.stability import vgf_figure
 
+    if no_plot and plot != "shimmylab-analyze.png":
+        raise InputError(f"--no-plot: contradicts --plot {plot}; give one of them")
     gear = _gear(source, set_, tire, option)
     if not no_plot:
         check_plot_path(plot)

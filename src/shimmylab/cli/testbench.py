@@ -471,7 +471,9 @@ def rig_simulate(source: Annotated[str | None, typer.Argument(
 
     if not out:
         raise InputError("--out: an output folder is required")
-    values = [parse_number(v, what="--speeds") for v in speeds.split(",") if v.strip()]
+    if any(not v.strip() for v in speeds.split(",")):
+        raise InputError(f"--speeds {speeds}: an empty value; give speeds like 5,10,20")
+    values = [parse_number(v, what="--speeds") for v in speeds.split(",")]
     with _flags():
         check_folder(out)
         gear = _gear(source or "xiao2025-table2", set_, tire, option)

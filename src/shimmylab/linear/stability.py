@@ -1369,6 +1369,7 @@ def critical_speeds_batch(poly: PolyMatrix, *, vmin: float = 0.0, vmax: float = 
     non-finite coefficients (an overflow in the model's quantities) is
     unresolved; a range wider than 1e4 m/s is cut into panels (:data:`PANEL_RATIO`).
     """
+    _check_method(method)
     check_speed_range(vmin, vmax)
     batch = poly.batch
     finite = np.ones(batch, bool)
@@ -1441,6 +1442,11 @@ def critical_speeds_batch(poly: PolyMatrix, *, vmin: float = 0.0, vmax: float = 
                          stable_at_vmin=unstable0 == 0, unstable_after=after,
                          vmin=float(vmin), vmax=float(vmax), resolved=resolved,
                          problem=problem, fallback=fallback)
+
+
+def _check_method(method: str) -> None:
+    if method not in ("bialternate", "hurwitz", "general"):
+        raise InputError(f"method: {method!r} is not a route; bialternate, hurwitz or general")
 
 
 def _pad(x: np.ndarray, width: int, fill) -> np.ndarray:
@@ -1663,6 +1669,7 @@ def critical_speeds(gear: Gear, *, vmin: float | None = None, vmax: float | None
     >>> round(r.critical_speed_m_s, 2)
     151.61
     """
+    _check_method(method)
     vmin, vmax = speed_range(gear, vmin, vmax)
     poly = linearise(gear)
     charpoly = None

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from shimmylab.errors import InputError
+from shimmylab.linear.stability import MAX_SPEED
 from shimmylab.models import Gear
 from shimmylab.nonlinear.simulation import MAX_ROWS, simulate
 from shimmylab.results import jsonable
@@ -272,6 +273,10 @@ def rig_campaign(gear: Gear, folder: str | os.PathLike, *, speeds: Sequence[floa
     seed = integer("seed", seed, minimum=0)
     impact = number("impact", impact, minimum=0.0)
     speeds = [number("speeds", v, positive=True) for v in speeds]
+    for v in speeds:
+        if v > MAX_SPEED:
+            raise OptionError(f"{{speeds}}: {v:g} m/s is beyond the {MAX_SPEED:g} m/s the engine "
+                              "resolves (MAX_SPEED)", "speeds")
     if not speeds:
         raise OptionError("{speeds}: give at least one speed", "speeds")
     stems = [f"run-{v:g}ms" for v in speeds]
