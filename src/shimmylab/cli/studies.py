@@ -273,6 +273,9 @@ def _plane_axes(gear: Gear, grid: list[str] | None):
         parts = spec.split(":")
         if not sep or not name.strip() or len(parts) not in (2, 3) or parts[0] == "log":
             raise InputError(f"--grid {text}: expected NAME=START:STOP (a plane's ranges)")
+        if len(parts) == 3:  # said, not dropped in silence
+            print(f"note: --grid {text}: the COUNT is not used (the curves are continued, "
+                  "not sampled; --lines sets the seed lines)", file=sys.stderr)
         texts.append(f"{text}:2" if len(parts) == 2 else text)
     try:
         axes = _axes_from_grid(gear, texts)
