@@ -346,7 +346,8 @@ class Gear(_GearData):
         speed : float, optional
             Fixed speed [m/s] when ``param`` is a parameter.
         amplitude_max : float
-            Stop a branch past this amplitude of the shimmy angle [rad].
+            Stop a branch past this amplitude of the shimmy angle [rad], at most
+            pi; a stopping rule only (it sets no step of the continuation).
         steps : int
             Largest number of orbits per branch.
         method : {"collocation", "shooting"}

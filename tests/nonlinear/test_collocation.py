@@ -115,7 +115,7 @@ def test_condensed_solve_equals_one_sparse_lu(gear5):
     """Condensation of parameters + reduced splu against splu of the whole bordered matrix."""
     from scipy.sparse.linalg import splu
 
-    solver, q, period, _nf = C._setup(gear5, HOPF, "V", None, 0.3, 4)
+    solver, q, period, _nf = C._setup(gear5, HOPF, "V", None, 4)
     rng = np.random.default_rng(1)
     ms = C._Mesh(np.sort(np.r_[0.0, rng.random(29), 1.0]), solver.basis, solver.n)
     tau = ms.times(solver.basis)
@@ -145,7 +145,7 @@ def test_monodromy_is_the_product_of_interval_transfers(branch5, gear5):
     o = orbit_at(gear5, branch5, 20.0)
     x0 = o.points[0]
     _xt, mono, _sv, _sol = _flow(GearField(gear5), x0, o.period, 20.0)
-    solver, *_ = C._setup(gear5, HOPF, "V", None, 0.3, 4)
+    solver, *_ = C._setup(gear5, HOPF, "V", None, 4)
     ms = C._Mesh(o.mesh, solver.basis, solver.n)
     z = np.concatenate([o.points[:-1].ravel(), [o.period, o.s]])
     assert solver.monodromy(ms, z) == pytest.approx(mono, abs=1e-7 * np.abs(mono).max())
@@ -417,7 +417,7 @@ def test_continue_orbits_methods_agree(gear5):
     for v, a, t, m in zip(sh.speed, sh.amplitude, sh.period, sh.multipliers, strict=True):
         if a < 1e-4:
             continue
-        o = orbit_at(gear5, branch, v, amplitude_max=0.115)
+        o = orbit_at(gear5, branch, v)
         # near the Hopf point a ~ sqrt(V - V_H): at a fixed speed the amplitude is
         # ill-conditioned, da/a = dV / (2 (V - V_H)); the two routes' Hopf points agree to
         # 1e-9 m/s (shooting integrates at rtol 1e-9)

@@ -49,6 +49,7 @@ import scipy.sparse as sps
 from numpy.polynomial import polynomial as P
 from scipy.sparse.linalg import splu
 
+from shimmylab.errors import InputError
 from shimmylab.linear.hopf import lyapunov_coefficient
 from shimmylab.models.field import PARAMETER_STEP, GearField
 from shimmylab.models.sources import Gear
@@ -56,7 +57,8 @@ from shimmylab.nonlinear.simulation import primary_state
 from shimmylab.results import Result
 
 __all__ = ["CollocationOrbit", "CollocationBranch", "CycleBifurcation", "BIFURCATION_KINDS",
-           "continue_collocation", "detect_bifurcations", "orbit_at", "NTST", "NCOL"]
+           "continue_collocation", "detect_bifurcations", "orbit_at", "check_amplitudes",
+           "NTST", "NCOL", "AMPLITUDE_SCALE", "AMPLITUDE_MIN"]
 
 #: default number of mesh intervals and of collocation points per interval (AUTO's defaults)
 NTST, NCOL = 50, 4
@@ -67,6 +69,60 @@ BIFURCATION_KINDS = ("fold", "period doubling", "torus", "branch point")
 #: why a collocation branch ends (the same words as orbits.BRANCH_ENDS)
 ENDS = ("amplitude cap", "range end", "reached the equilibrium", "step limit",
         "step size underflow", "no orbit found near the Hopf point")
+#: the step control's scale of the shimmy amplitude (unit of the shimmy state, rad for every
+#: built-in model): the state part of the arclength norm (a unit step), the states' scales of
+#: Newton's convergence test and of the mesh adaptation. Fixed: the amplitude limit
+#: (``amplitude_max``) is a stopping rule only and changes no step
+AMPLITUDE_SCALE = 0.3
+#: default amplitude of the first orbit of a branch (unit of the shimmy state): small, so that
+#: the Hopf eigenvector is a good first guess even for smoothed friction laws
+AMPLITUDE_MIN = 1e-4 * AMPLITUDE_SCALE
+#: an amplitude limit may exceed the first orbit's amplitude by at least this factor
+_FIRST_ORBITS = 2.0
+
+
+def check_amplitudes(gear: Gear, amplitude_max: float,
+                     amplitude_min: float | None = None) -> float:
+    """Check the amplitude limit (and the first orbit's amplitude); return the latter.
+
+    Parameters
+    ----------
+    gear : Gear
+        The gear (its shimmy state's unit decides the upper bound).
+    amplitude_max : float
+        The amplitude at which a branch stops, in the unit of the shimmy state;
+        at most pi where that is an angle (rad): beyond half a turn an
+        amplitude means nothing for a torsion angle.
+    amplitude_min : float, optional
+        Amplitude of a branch's first orbit (default :data:`AMPLITUDE_MIN`).
+
+    Returns
+    -------
+    float
+        The first orbit's amplitude.
+
+    Raises
+    ------
+    InputError
+        Naming ``amplitude_max`` (or ``amplitude_min``).
+    """
+    k = primary_state(gear)
+    state, unit = gear.model.state_names[k], gear.model.state_units[k]
+    if not (math.isfinite(amplitude_max) and amplitude_max > 0):
+        raise InputError(f"amplitude_max: must be a positive amplitude of {state} [{unit}] "
+                         f"(got {amplitude_max})")
+    if unit == "rad" and amplitude_max > math.pi:
+        raise InputError(f"amplitude_max: {amplitude_max:g} rad is more than pi, half a turn "
+                         f"of the angle {state} (the shimmy amplitude); give at most pi")
+    if amplitude_min is None:
+        amplitude_min = AMPLITUDE_MIN
+    elif not (math.isfinite(amplitude_min) and 0 < amplitude_min):
+        raise InputError(f"amplitude_min: must be a positive amplitude of {state} [{unit}] "
+                         f"(got {amplitude_min})")
+    if amplitude_max < _FIRST_ORBITS * amplitude_min:
+        raise InputError(f"amplitude_max: {amplitude_max:g} {unit} is below {_FIRST_ORBITS:g} "
+                         f"times the first orbit's amplitude ({amplitude_min:g} {unit})")
+    return float(amplitude_min)
 
 
 # ------------------------------------------------------------------ the discretisation
@@ -802,14 +858,14 @@ def detect_bifurcations(s: np.ndarray, amplitude: np.ndarray, period: np.ndarray
 
 
 # ------------------------------------------------------------------ continuation
-def _state_scale(q: np.ndarray, k: int, amplitude_max: float) -> np.ndarray:
-    """Scale of each state: its size on the Hopf eigenvector, the shimmy state at amplitude_max."""
+def _state_scale(q: np.ndarray, k: int) -> np.ndarray:
+    """Scale of each state: its size on the Hopf eigenvector, the shimmy state AMPLITUDE_SCALE."""
     rel = np.abs(q) / abs(q[k])
-    return amplitude_max * np.maximum(rel, 1e-2)
+    return AMPLITUDE_SCALE * np.maximum(rel, 1e-2)
 
 
-def _setup(gear: Gear, hopf: float, param: str, speed: float | None, amplitude_max: float,
-           ncol: int, s_scale: float | None = None):
+def _setup(gear: Gear, hopf: float, param: str, speed: float | None, ncol: int,
+           s_scale: float | None = None):
     if param != "V":
         if speed is None:
             raise ValueError("a parameter continuation needs the fixed speed")
@@ -820,7 +876,7 @@ def _setup(gear: Gear, hopf: float, param: str, speed: float | None, amplitude_m
     eq = gear.model.equilibrium(hopf_gear.values(), gear.options, speed=v_hopf)[0]
     nf = lyapunov_coefficient(hopf_gear, v_hopf)
     q = nf.q * (abs(nf.q[k]) / nf.q[k])          # shimmy component real and positive
-    scale = _state_scale(q, k, amplitude_max)
+    scale = _state_scale(q, k)
     period = 2 * np.pi / nf.omega
     s_scale = s_scale or max(1.0, 0.1 * abs(hopf))
     solver = _Solver(gear, param, speed, ncol, scale, (1.0, (1.0 / period) ** 2,
@@ -848,10 +904,12 @@ def continue_collocation(gear: Gear, hopf: float, *, param: str = "V",
     speed : float, optional
         Fixed speed of a parameter continuation [m/s].
     amplitude_max : float
-        Stop once the shimmy amplitude exceeds this [rad]; also the scale of
-        the state part of the arclength norm.
+        Stop once the shimmy amplitude exceeds this [rad] (the step is cut so
+        that the last orbit exceeds it by about a tenth at most); a stopping
+        rule only: the step control's scale is :data:`AMPLITUDE_SCALE`. At
+        most pi where the shimmy state is an angle.
     amplitude_min : float, optional
-        Shimmy amplitude of the first orbit [rad] (default ``1e-4 * amplitude_max``,
+        Shimmy amplitude of the first orbit [rad] (default :data:`AMPLITUDE_MIN`,
         small so that the Hopf eigenvector is a good first guess even for smoothed
         friction laws).
     steps : int
@@ -864,7 +922,7 @@ def continue_collocation(gear: Gear, hopf: float, *, param: str = "V",
     adapt : int
         Adapt the mesh every ``adapt`` steps (AUTO's IAD); 0: never.
     h_max : float
-        Largest arclength step (units: amplitude_max of the shimmy state, the
+        Largest arclength step (units: AMPLITUDE_SCALE of the shimmy state, the
         Hopf period, max(1, 0.1 |hopf|) of s).
     locate : bool
         Refine each bifurcation's location by a secant iteration.
@@ -878,25 +936,32 @@ def continue_collocation(gear: Gear, hopf: float, *, param: str = "V",
     Returns
     -------
     CollocationBranch
+
+    Raises
+    ------
+    InputError
+        An amplitude limit that is not positive, above pi for an angle, or
+        below twice the first orbit's amplitude (:func:`check_amplitudes`).
     """
     if not (isinstance(ntst, int) and ntst >= 2):
         raise ValueError("ntst must be an integer >= 2")
     if not (isinstance(ncol, int) and 1 <= ncol <= 7):
         raise ValueError("ncol must be an integer from 1 to 7")
-    amplitude_min = amplitude_min or 1e-4 * amplitude_max
+    amplitude_min = check_amplitudes(gear, amplitude_max, amplitude_min)
+    scale = AMPLITUDE_SCALE
     s_scale = max(1.0, 0.1 * abs(hopf), 0.1 * abs(s_range[1] - s_range[0]) if s_range else 0.0)
-    solver, q, period, nf = _setup(gear, hopf, param, speed, amplitude_max, ncol, s_scale)
+    solver, q, period, nf = _setup(gear, hopf, param, speed, ncol, s_scale)
     n, k, b = solver.n, solver.k, solver.basis
     ms = _Mesh(np.linspace(0.0, 1.0, ntst + 1), b, n)
     tau = ms.times(b)
     phi = np.real(q[None, :] * np.exp(2j * np.pi * tau)[:, None]) / abs(q[k])   # shimmy amp 1
-    # the state part of the norm: unit step = amplitude_max of the shimmy state
+    # the state part of the norm: unit step = AMPLITUDE_SCALE of the shimmy state
     t_phi = np.concatenate([phi.ravel(), [0.0, 0.0]])
     solver.theta_x = 1.0
-    solver.theta_x = 1.0 / (solver.norm(ms, t_phi) * amplitude_max) ** 2
+    solver.theta_x = 1.0 / (solver.norm(ms, t_phi) * scale) ** 2
     tangent = t_phi / solver.norm(ms, t_phi)
     base = np.concatenate([np.tile(solver.eq, ms.npts), [period, float(hopf)]])
-    pred = base + amplitude_min / amplitude_max * tangent
+    pred = base + amplitude_min / scale * tangent
     if param == "V" and not nf.linear and nf.l1 and nf.slope:
         # the normal form's speed at this amplitude: |z| = a / (2 |q_k|), <q, q> = 1
         z2 = (amplitude_min / (2 * abs(nf.q[k]))) ** 2
@@ -918,7 +983,7 @@ def continue_collocation(gear: Gear, hopf: float, *, param: str = "V",
         return orbit
 
     orbits = [accurate(first)]
-    h = 2.0 * amplitude_min / amplitude_max
+    h = 2.0 * amplitude_min / scale
     h_min = 1e-6 * h
     end = "step limit"
     since_adapt = 0
@@ -935,6 +1000,10 @@ def continue_collocation(gear: Gear, hopf: float, *, param: str = "V",
         da = cur.rate
         if da < 0:
             h = min(h, 0.5 * cur.amplitude / (-da))
+        # nor pass the amplitude limit by more than a tenth of it (a stopping rule: the step
+        # is cut only where it would overshoot, never scaled by the limit)
+        if da > 0 and cur.amplitude + da * h > 1.1 * amplitude_max:
+            h = max((1.1 * amplitude_max - cur.amplitude) / da, h_min)
         # and s by at most a fifth of its value (a parameter may approach 0)
         if cur.s and abs(cur.tangent[-1]) * h > 0.2 * abs(cur.s):
             h = 0.2 * abs(cur.s) / abs(cur.tangent[-1])
@@ -965,7 +1034,7 @@ def continue_collocation(gear: Gear, hopf: float, *, param: str = "V",
                 pred = pred + 0.5 * h * h * (cur.tangent - back.tangent) / length
         new = solver.orbit(cur.mesh, pred, cur.u, cur.tangent)
         if new is None or new.amplitude > 3 * max(cur.amplitude, amplitude_min) + 0.5 * h * \
-                amplitude_max:
+                scale:
             h /= 2
             if h < h_min:
                 end = "step size underflow"
@@ -992,7 +1061,7 @@ def continue_collocation(gear: Gear, hopf: float, *, param: str = "V",
         if cur.rate > 0 > new.rate:
             # the largest amplitude of the branch: an orbit exactly there
             peak = _secant(solver, cur, new, lambda o: _amplitude_rate(solver, o),
-                           1e-4 * amplitude_max, iters=3)
+                           1e-4 * scale, iters=3)
             if peak is not None and cur.s != peak.s != new.s:
                 peak.rate = 0.0
                 orbits.append(peak)
@@ -1112,8 +1181,7 @@ def _locate(solver: _Solver, orbits: list, bif: CycleBifurcation, i: int,
 
 
 def orbit_at(gear: Gear, branch: CollocationBranch, s: float, *, param: str = "V",
-             speed: float | None = None, amplitude_max: float = 0.3,
-             ntst: int | None = None, mesh: str = "adapted",
+             speed: float | None = None, ntst: int | None = None, mesh: str = "adapted",
              amplitude: float | None = None) -> CollocationOrbit:
     """The orbit of a collocation branch at the value ``s`` of its continuation variable.
 
@@ -1130,7 +1198,7 @@ def orbit_at(gear: Gear, branch: CollocationBranch, s: float, *, param: str = "V
         From :func:`continue_collocation` (same ``param``, ``speed``).
     s : float
         Value of the continuation variable (speed [m/s] or the parameter, SI).
-    param, speed, amplitude_max
+    param, speed
         As given to :func:`continue_collocation`.
     ntst : int, optional
         Mesh intervals (default: the branch's mesh there).
@@ -1157,8 +1225,7 @@ def orbit_at(gear: Gear, branch: CollocationBranch, s: float, *, param: str = "V
             w = (s - ss[j]) / (ss[j + 1] - ss[j])
             return (1 - w) * aa[j] + w * aa[j + 1]
         i = min(passes, key=lambda j: abs(interp(j) - amplitude))
-    solver, _q, _period, _nf = _setup(gear, branch.hopf, param, speed, amplitude_max,
-                                      branch.ncol)
+    solver, _q, _period, _nf = _setup(gear, branch.hopf, param, speed, branch.ncol)
     a, c = branch.orbits[i], branch.orbits[i + 1]
     w = (s - ss[i]) / (ss[i + 1] - ss[i])
     base = a if w < 0.5 else c

@@ -30,9 +30,11 @@ from shimmylab.linear.stability import critical_speeds, general_crossings, speed
 from shimmylab.models import Gear
 from shimmylab.models.field import GearField
 from shimmylab.nonlinear.collocation import (
+    AMPLITUDE_SCALE,
     NCOL,
     NTST,
     CycleBifurcation,
+    check_amplitudes,
     continue_collocation,
     detect_bifurcations,
 )
@@ -74,8 +76,8 @@ EQUILIBRIUM_AMPLITUDE = 0.5
 #: its largest amplitude
 EQUILIBRIUM_FRACTION = 0.02
 EQUILIBRIUM_GROWTH = 100.0
-#: largest arclength step, in the continuation's weighted units (0.3 of amplitude_max, of
-#: the period, ...): the step doubles after each accepted orbit up to this
+#: largest arclength step, in the continuation's weighted units (0.3 of AMPLITUDE_SCALE of
+#: the shimmy state, of the period, ...): the step doubles after each accepted orbit up to this
 MAX_ARCLENGTH_STEP = 0.3
 
 
@@ -260,11 +262,14 @@ def continue_orbits(gear: Gear, hopf_speed: float, *, amplitude_max: float = 0.3
     hopf_speed : float
         A Hopf crossing speed [m/s] (from :func:`shimmylab.critical_speeds`).
     amplitude_max : float
-        Stop once the torsion amplitude exceeds this [rad].
+        Stop once the torsion amplitude exceeds this [rad]: a stopping rule
+        only (the step control's amplitude scale is
+        :data:`shimmylab.nonlinear.collocation.AMPLITUDE_SCALE`); at most pi
+        where the shimmy state is an angle.
     amplitude_min : float, optional
-        Amplitude of the first orbit [rad]; default ``1e-4 * amplitude_max``
-        (small, so that the Hopf eigenvector is a good first guess even for
-        smoothed friction laws).
+        Amplitude of the first orbit [rad]; default
+        :data:`shimmylab.nonlinear.collocation.AMPLITUDE_MIN` (small, so that the
+        Hopf eigenvector is a good first guess even for smoothed friction laws).
     steps : int
         Largest number of orbits on the branch.
     speed_range : (float, float), optional
@@ -279,9 +284,16 @@ def continue_orbits(gear: Gear, hopf_speed: float, *, amplitude_max: float = 0.3
     method : {"collocation", "shooting"}
     ntst, ncol : int
         Collocation only: mesh intervals and Gauss points per interval.
+
+    Raises
+    ------
+    InputError
+        Unknown method; an amplitude limit that is not positive, above pi for
+        an angle, or below twice the first orbit's amplitude.
     """
     if method not in METHODS:
         raise InputError(f"method: must be one of {', '.join(METHODS)} (got {method!r})")
+    amplitude_min = check_amplitudes(gear, amplitude_max, amplitude_min)
     if method == "collocation":
         cb = continue_collocation(gear, hopf_speed, param=param, speed=speed,
                                   amplitude_max=amplitude_max, amplitude_min=amplitude_min,
@@ -293,7 +305,6 @@ def continue_orbits(gear: Gear, hopf_speed: float, *, amplitude_max: float = 0.3
             folds=[(b.s, b.amplitude) for b in cb.bifurcations if b.kind == "fold"],
             hopf_speed_m_s=float(hopf_speed), state=gear.model.state_names[primary_state(gear)],
             end=cb.end, bifurcations=list(cb.bifurcations), method="collocation")
-    amplitude_min = amplitude_min or 1e-4 * amplitude_max
     if param != "V":
         if speed is None:
             raise ValueError("a parameter continuation needs the fixed speed")
@@ -318,7 +329,7 @@ def continue_orbits(gear: Gear, hopf_speed: float, *, amplitude_max: float = 0.3
         found.append((amp, x0, period, v, mult, peak))
     end = "no orbit found near the Hopf point" if len(found) < 2 else "step limit"
     if len(found) == 2:
-        weights = np.concatenate([np.full(n, 1.0 / amplitude_max), [hopf.omega / (2 * np.pi)],
+        weights = np.concatenate([np.full(n, 1.0 / AMPLITUDE_SCALE), [hopf.omega / (2 * np.pi)],
                                   [1.0 / max(1.0, 0.1 * hopf_speed)]])
         z = [np.concatenate([f[1], [f[2], f[3]]]) for f in found]
         h = float(np.linalg.norm((z[1] - z[0]) * weights))
@@ -327,7 +338,13 @@ def continue_orbits(gear: Gear, hopf_speed: float, *, amplitude_max: float = 0.3
             if h <= 1e-4 * h0:
                 end = "step size underflow"
                 break
-            tangent = (z[-1] - z[-2]) / np.linalg.norm((z[-1] - z[-2]) * weights)
+            length = float(np.linalg.norm((z[-1] - z[-2]) * weights))
+            tangent = (z[-1] - z[-2]) / length
+            # a stopping rule, not a scale: the step is cut only where it would pass the
+            # amplitude limit by more than a tenth of it (the amplitude's rate from the secant)
+            rate = (found[-1][5] - found[-2][5]) / length
+            if rate > 0 and found[-1][5] + rate * h > 1.1 * amplitude_max:
+                h = max((1.1 * amplitude_max - found[-1][5]) / rate, 2e-4 * h0)
             pred = z[-1] + h * tangent
             res = _arclength_newton(field_, pred, tangent, weights, k)
             if res is None:
@@ -588,7 +605,9 @@ def bifurcation(gear: Gear, *, param: str = "V", start: float | None = None,
     speed : float, optional
         Fixed speed [m/s] of a parameter continuation (required then).
     amplitude_max : float
-        A branch stops once the shimmy amplitude exceeds this [rad].
+        A branch stops once the shimmy amplitude exceeds this [rad]: a stopping
+        rule only, which changes no step of the continuation; at most pi where
+        the shimmy state is an angle (every built-in model).
     steps : int
         Largest number of orbits per branch.
     method : {"collocation", "shooting"}
@@ -604,10 +623,12 @@ def bifurcation(gear: Gear, *, param: str = "V", start: float | None = None,
     Raises
     ------
     InputError
-        Unknown parameter, missing range or speed, bad values.
+        Unknown parameter, missing range or speed, bad values (an amplitude
+        limit above pi rad, for one).
     """
     if method not in METHODS:
         raise InputError(f"method: must be one of {', '.join(METHODS)} (got {method!r})")
+    check_amplitudes(gear, amplitude_max)
     names = gear.model.Parameters.names()
     if param == "V":
         if speed is not None:
@@ -629,8 +650,6 @@ def bifurcation(gear: Gear, *, param: str = "V", start: float | None = None,
         hopf = hopf_points_in_parameter(gear, param, lo, hi, speed)
     if not (isinstance(steps, int) and steps >= 2):
         raise InputError(f"steps: must be an integer >= 2 (got {steps!r})")
-    if not (math.isfinite(amplitude_max) and amplitude_max > 0):
-        raise InputError(f"amplitude_max: must be positive [rad] (got {amplitude_max})")
     branches, starts, joined = [], [], set()
     for i, h in enumerate(hopf):
         report(progress, f"limit-cycle branches ({method})", i, len(hopf))
