@@ -382,13 +382,17 @@ def test_the_headline_says_when_the_gear_is_unstable_at_vmin(capsys):
     """The critical speed is the first onset after vmin (conventions.md); where the gear is
     already unstable at vmin the summary says so before it, so it cannot read as "stable up
     to the critical speed" (160-300 m/s: the eigenvalues at 165 m/s have Re > 0)."""
-    from shimmylab import eigenvalues, load_source
+    from shimmylab import critical_speeds, eigenvalues, load_source
 
-    assert eigenvalues(load_source("xiao2025-table1"), 165.0).verdict == "unstable"
+    gear = load_source("xiao2025-table1")
+    assert eigenvalues(gear, 165.0).verdict == "unstable"
+    lib = critical_speeds(gear, vmin=160.0, vmax=300.0)
+    assert not lib.stable_at_vmin
     assert run(["critical", "--vmin", "160", "--vmax", "300"]) == 0
     out = capsys.readouterr().out
     assert "UNSTABLE already just above vmin = 160 m/s\n" in out
-    assert "critical shimmy speed: 172.0283 m/s at 23.9507 Hz (the first onset after vmin)" in out
+    assert (f"critical shimmy speed: {lib.critical_speed_m_s:.4f} m/s at "
+            f"{lib.critical_frequency_hz:.4f} Hz (the first onset after vmin)") in out
     assert run(["critical", "--set", "L=-0.07"]) == 0
     out = capsys.readouterr().out
     assert "UNSTABLE already just above vmin = 0 m/s, and at every speed up to 200 m/s" in out

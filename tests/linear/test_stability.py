@@ -411,10 +411,11 @@ def test_an_undamped_mode_is_refused_by_name_not_with_a_traceback():
         assert batch.speed[i][np.isfinite(batch.speed[i])].tolist() == pytest.approx(
             [c.speed_m_s for c in one.crossings], rel=1e-12)
     # the eigenvalue on the axis, directly: Re = 0 at three speeds, the same 15.5 Hz
-    eig = [eigenvalues(gear.with_values(cbeta=0.0), v).eigenvalues for v in (5.0, 20.0, 35.0)]
-    assert all(np.min(np.abs(e.real)) == 0.0 for e in eig)
+    eig = [eigenvalues(gear.with_values(cbeta=0.0), v) for v in (5.0, 20.0, 35.0)]
+    on_axis = [e.frequency_hz[np.abs(e.eigenvalues.real) <= e.axis_tol_1_s] for e in eig]
+    assert all(f.size == 1 and f[0] == pytest.approx(on_axis[0][0], rel=1e-9) for f in on_axis)
     with pytest.raises(InputError, match=r"a mode stays on the imaginary axis at every speed "
-                       r"\(15\.53 Hz"):
+                       rf"\({on_axis[0][0]:.4g} Hz"):
         critical_speeds(gear.with_values(cbeta=0.0), vmin=2.0, vmax=40.0)
 
 

@@ -91,6 +91,12 @@ def test_no_onset_is_stable_up_to_vmax_only_where_stable_at_vmin():
         assert np.all(stable0 == (vmin > 1.5))  # the engine's own verdict, per point
         labels = [t.get_text() for t in sweep_figure(res).axes[0].get_legend().get_texts()]
         assert labels == [label]
+    two = sl.sweep(gear, vmin=0.5, vmax=5.0, cpsi=sl.linspace(0.8 * cpsi, 1.2 * cpsi, 3),
+                   cdelta=sl.linspace(0.5, 2.0, 3))
+    assert np.all(two.dataset.stable_at_vmin.values == 0)
+    legend = sweep_figure(two).axes[0].get_legend()
+    assert [t.get_text() for t in legend.get_texts()] == [
+        "unstable at 0.5 m/s, no onset up to 5 m/s"]
     axis = StudyAxis("cpsi", "torsional damping", "N m s/rad", cpsi, 0.8 * cpsi, 1.2 * cpsi, 5)
     ds = one_parameter(gear, axis, vmin=0.5, vmax=5.0)
     fig = study_figure(ds, axis)

@@ -39,18 +39,20 @@ REQUIRED: Any = ...
 def analyze(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = None,
             option: OptionOpt = None,
             vmin: VminOpt = None, vmax: VmaxOpt = None,
-            plot: Annotated[str, typer.Option(
+            plot: Annotated[str | None, typer.Option(
                 "--plot", help="Figure of eigenvalues against speed; the extension picks the "
-                               "format (.png, .pdf, .svg, ...).")
-            ] = "shimmylab-analyze.png",
+                               "format (.png, .pdf, .svg, ...). Default: "
+                               "shimmylab-analyze.png.")
+            ] = None,
             no_plot: Annotated[bool, typer.Option("--no-plot", help="Skip the figure.")] = False,
             ) -> None:
     """The main job: critical shimmy speeds and frequencies, with a figure."""
     from shimmylab.linear.stability import critical_speeds
     from shimmylab.plots.stability import vgf_figure
 
-    if no_plot and plot != "shimmylab-analyze.png":
+    if no_plot and plot is not None:
         raise InputError(f"--no-plot: contradicts --plot {plot}; give one of them")
+    plot = plot or "shimmylab-analyze.png"
     gear = _gear(source, set_, tire, option)
     if not no_plot:
         check_plot_path(plot)
@@ -72,10 +74,8 @@ def critical(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = None
     """Every stability-boundary crossing in (vmin, vmax], found exactly."""
     from shimmylab.linear.stability import critical_speeds
 
-    if method not in ("bialternate", "hurwitz", "general"):
-        raise InputError(f"--method {method}: must be bialternate, hurwitz or general")
     gear = _gear(source, set_, tire, option)
-    # checked above: one of the three
+    # the library refuses an unknown method first (shown as --method)
     result = critical_speeds(gear, vmin=vmin, vmax=vmax, method=cast(Any, method))
     if json_:
         print(result.to_json())

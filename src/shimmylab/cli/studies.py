@@ -553,8 +553,7 @@ def _limit_report(gear: Gear, r, json_: bool) -> None:
         print(f"no value of {r.parameter} in {r.range[0]:g} to {r.range[1]:g} {r.unit} passes")
         return
     if r.at_range_end:  # a bound: the gear still passes at the end of the scan
-        bound = "at least" if r.kind == "maximum" else "at most"
-        print(f"{r.parameter} {bound} {r.value:.6g} {r.unit}: the end of the scanned range, "
+        print(f"{r.parameter} {r.relation} {r.value:.6g} {r.unit}: the end of the scanned range, "
               f"where the gear still passes (widen --range to find the {r.kind})")
     else:
         print(f"{r.parameter} = {r.value:.6g} {r.unit}"

@@ -28,7 +28,7 @@ over a field such as ``QQ[cos(phi)]``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cache, lru_cache
 
 import sympy as sp
@@ -107,7 +107,11 @@ def routh_hurwitz(model: Model, options: dict[str, str]) -> RouthHurwitz:
     options : dict of str to str
         The model's options (option name -> value).
     """
-    return _routh_hurwitz(model, tuple(sorted(options.items())))
+    cached = _routh_hurwitz(model, tuple(sorted(options.items())))
+    # a copy of the mutable parts (the matrix, the list): a caller's edit must not reach the
+    # cache (SymPy expressions themselves are immutable)
+    return replace(cached, coefficients=list(cached.coefficients),
+                   hurwitz_matrix=cached.hurwitz_matrix.copy())
 
 
 @lru_cache(maxsize=32)
@@ -227,7 +231,7 @@ class HurwitzPolynomials(Result):
 
 def exact_crossings(gear: Gear, *, vmin: float = 0.0, vmax: float = 200.0,
                     digits: int = 30) -> list[ExactCrossing]:
-    """Crossing speeds and frequencies in exact rational arithmetic.
+    """Crossing speeds and frequencies in rational arithmetic (transcendental numbers rounded).
 
     The parameter values (after the model's derived quantities, in double
     precision) and the model's equilibrium values (Newton's method, double

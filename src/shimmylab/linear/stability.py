@@ -33,7 +33,7 @@ import json
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any, Literal, cast
+from typing import Any, Literal, cast, get_args
 
 import numpy as np
 
@@ -1445,8 +1445,9 @@ def critical_speeds_batch(poly: PolyMatrix, *, vmin: float = 0.0, vmax: float = 
 
 
 def _check_method(method: str) -> None:
-    if method not in ("bialternate", "hurwitz", "general"):
-        raise InputError(f"method: {method!r} is not a route; bialternate, hurwitz or general")
+    if method not in get_args(Method):
+        raise InputError(f"method: {method!r} is not a route; "
+                         f"{', '.join(get_args(Method))}")
 
 
 def _pad(x: np.ndarray, width: int, fill) -> np.ndarray:
@@ -1579,7 +1580,7 @@ def _unresolved(gear: Gear, poly: PolyMatrix, exc: UnresolvedError, vmin: float,
     # a well-scaled gear with an oscillating mode on the axis all along: undamped, not
     # badly conditioned (thota-7dof with cbeta = 0)
     undamped = _on_axis_throughout(poly, vmin, vmax) if ratio <= _GEAR_SPREAD else None
-    if undamped is not None and undamped > 0:  # (a zero eigenvalue is not an oscillation)
+    if undamped is not None:
         return InputError(f"{_where(gear)}: a mode stays on the imaginary axis at every speed "
                           f"({undamped:.4g} Hz, Re(lambda) = 0 to {_SIGN_GUARD:g} eps ||A|| "
                           f"across {vmin:g} to {vmax:g} m/s: a degree of freedom without "
@@ -1610,8 +1611,9 @@ def _on_axis_throughout(poly: PolyMatrix, vmin: float, vmax: float) -> float | N
             return None
         eigs = np.linalg.eigvals(a)
         floor = _SIGN_GUARD * np.finfo(float).eps * _balanced_norm(a)
-    on = [np.abs(e.imag[np.abs(e.real) <= f]) / (2 * np.pi) for e, f in zip(eigs, floor,
-                                                                          strict=True)]
+    # oscillating modes only: a zero eigenvalue (0 Hz) is not an undamped oscillation
+    on = [np.abs(e.imag[(np.abs(e.real) <= f) & (np.abs(e.imag) > f)]) / (2 * np.pi)
+          for e, f in zip(eigs, floor, strict=True)]
     for freq in on[0]:
         if all(np.any(np.abs(o - freq) <= 0.01 * max(freq, 1e-12)) for o in on[1:]):
             return float(freq)

@@ -289,7 +289,7 @@ class Xiao2025(Model):
         ignored = [k for k in STRUT_COEFFICIENTS if k in changed]
         if ignored and out.get("E") is not None and options.get("strut", "geometry") == "geometry":
             # eqs. 7-10 replace them: a value given here would be dropped in silence
-            raise InputError(f"{ignored[0]}: not used when E and G are given (eqs. 7-10 compute "
+            raise InputError(f"{ignored[0]} is not used when E and G are given (eqs. 7-10 compute "
                              f"{', '.join(STRUT_COEFFICIENTS)} from E, G, Lg and d); give E and "
                              "G or these coefficients, not both")
         if (options.get("strut", "geometry") != "geometry" or out.get("E") is not None

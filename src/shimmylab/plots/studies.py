@@ -204,12 +204,22 @@ def _hatch_unresolved(a: Any, x: np.ndarray, y: np.ndarray, flag: np.ndarray) ->
     return Patch(facecolor="0.75", edgecolor="0.45", hatch="///", label=UNRESOLVED_LABEL)
 
 
+def _stable_at_vmin(ds: Any, shape: tuple[int, ...], dims: list[str] | None = None) -> Any:
+    """Where the sweep starts stable (``stable_at_vmin == 1``): only there does "no onset"
+    mean "stable up to vmax" (all True for a dataset without the variable)."""
+    if "stable_at_vmin" not in ds:
+        return np.ones(shape, bool)
+    var = ds.stable_at_vmin
+    return (var.transpose(*dims) if dims else var).values == 1
+
+
 def study_figure(ds: Any, axis: Any, *, ax: Any = None) -> Figure:
     """Critical speed and frequency against one study axis, over the whole requested range.
 
     Where there is no destabilizing crossing up to the top of the speed range,
-    the figure says so: a shaded band at ``vmax`` marked "stable up to vmax",
-    not a curve that silently ends.
+    the figure says so, not a curve that silently ends: a green band at ``vmax``
+    marked "stable up to vmax" where the gear is stable at vmin, a red one
+    ("unstable at vmin, no onset up to vmax") where it is not.
 
     Parameters
     ----------
@@ -245,8 +255,7 @@ def study_figure(ds: Any, axis: Any, *, ax: Any = None) -> Figure:
                      fontsize=7, ha="center", va="top", color="0.3")
     none = ~np.isfinite(vcr)
     # no destabilizing crossing: stable up to vmax only if stable at vmin to begin with
-    stable0 = ds.stable_at_vmin.values == 1 if "stable_at_vmin" in ds else np.ones(none.shape,
-                                                                                   bool)
+    stable0 = _stable_at_vmin(ds, none.shape)
     for mask, color, text in ((none & stable0, "tab:green", f"stable up to {hi:g} m/s"),
                               (none & ~stable0, "tab:red",
                                f"unstable at {lo:g} m/s, no onset up to {hi:g} m/s")):
@@ -520,8 +529,7 @@ def sweep_figure(result: Any, *, ax: Any = None) -> Figure:
         bad = np.zeros(x.shape, bool) if flag is None else flag
         none = ~np.isfinite(vcr.values) & ~bad
         # stable up to vmax only where stable at vmin to begin with
-        stable0 = ds.stable_at_vmin.values == 1 if "stable_at_vmin" in ds else \
-            np.ones(none.shape, bool)
+        stable0 = _stable_at_vmin(ds, none.shape)
         if (none & stable0).any():  # stable up to vmax: drawn as such, not as a gap
             a.plot(x[none & stable0], np.full((none & stable0).sum(), hi), "^",
                    color="tab:green", ms=4, label=f"no crossing up to {hi:g} m/s")
@@ -544,11 +552,27 @@ def sweep_figure(result: Any, *, ax: Any = None) -> Figure:
         mesh = a.pcolormesh(cell_edges(xs), cell_edges(ys), np.where(np.isfinite(z), z, np.nan),
                             shading="flat", cmap="viridis")
         _scale_axes(a, sx, sy)
-        fig.colorbar(mesh, ax=a, label=f"critical shimmy speed [m/s] (white: none up to "
+        fig.colorbar(mesh, ax=a, label=f"critical shimmy speed [m/s] (white: stable up to "
                                        f"{hi:g} m/s)")
+        handles = []
         flag = _unresolved(ds, [dims[1], dims[0]])
+        # no onset but unstable from vmin: red, never the white of "stable up to vmax"
+        unstable0 = ~np.isfinite(z) & ~_stable_at_vmin(ds, z.shape, [dims[1], dims[0]])
         if flag is not None:
-            a.legend(handles=[_hatch_unresolved(a, xs, ys, flag)], fontsize=7, loc="best")
+            unstable0 &= ~flag
+        if unstable0.any():
+            from matplotlib.colors import ListedColormap
+            from matplotlib.patches import Patch
+
+            a.pcolormesh(cell_edges(xs), cell_edges(ys),
+                         np.ma.masked_where(~unstable0, np.ones(z.shape)), shading="flat",
+                         cmap=ListedColormap(["tab:red"]), alpha=0.55)
+            handles.append(Patch(color="tab:red", alpha=0.55,
+                                 label=f"unstable at {lo:g} m/s, no onset up to {hi:g} m/s"))
+        if flag is not None:
+            handles.append(_hatch_unresolved(a, xs, ys, flag))
+        if handles:
+            a.legend(handles=handles, fontsize=7, loc="best")
         a.set_xlabel(label(dims[0], sx))
         a.set_ylabel(label(dims[1], sy))
     else:

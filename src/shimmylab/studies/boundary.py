@@ -607,15 +607,19 @@ def _seed_tolerances(t: np.ndarray) -> np.ndarray:
     return np.minimum(SEED_ON_CURVE, 0.5 * gaps.min(axis=1, initial=np.inf))
 
 
+def _signs(growth: np.ndarray) -> np.ndarray:
+    """Signs of growth rates, 0 within the dead band (:data:`GROWTH_DEAD_BAND` of the largest)."""
+    scale = np.nanmax(np.abs(growth)) if growth.size else 1.0
+    return np.sign(np.where(np.abs(growth) < GROWTH_DEAD_BAND * scale, 0.0, growth))
+
+
 def _scan_seeds(plane: _Plane, lines: int, samples: int = SCAN_SAMPLES):
     """Start points in a plane of two parameters (no exact V-crossings there): along
     ``lines`` lines of the first axis, the sign changes of the largest real part on
     ``samples`` points, solved by Brent's method (one batch of eigenvalue problems)."""
     xs, ys = np.linspace(0.0, 1.0, lines), np.linspace(0.0, 1.0, samples)
     u = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
-    growth = plane.eigs(u).real.max(axis=1).reshape(lines, samples)
-    scale = np.nanmax(np.abs(growth)) if growth.size else 1.0
-    sign = np.sign(np.where(np.abs(growth) < GROWTH_DEAD_BAND * scale, 0.0, growth))
+    sign = _signs(plane.eigs(u).real.max(axis=1).reshape(lines, samples))
     for i in range(lines):
         found = []
         for j in np.flatnonzero(np.abs(np.diff(sign[i])) == 2):
@@ -631,9 +635,7 @@ def _scan_seeds(plane: _Plane, lines: int, samples: int = SCAN_SAMPLES):
 def _map_edges(plane: _Plane, grid: xr.Dataset):
     """Grid edges across which the map's growth rate changes sign: (a, b) scaled."""
     names = plane.names
-    growth = grid.growth_rate.transpose(*names).values
-    scale = np.nanmax(np.abs(growth)) if growth.size else 1.0
-    sign = np.sign(np.where(np.abs(growth) < GROWTH_DEAD_BAND * scale, 0.0, growth))
+    sign = _signs(grid.growth_rate.transpose(*names).values)
     xs = (grid[names[0]].values - plane.lo[0]) / plane.span[0]
     ys = (grid[names[1]].values - plane.lo[1]) / plane.span[1]
     for axis in (0, 1):

@@ -176,6 +176,14 @@ class LimitResult(Result):
     at_range_end: bool = False
     _figure = "shimmylab.plots.studies:limit_figure"
 
+    @property
+    def relation(self) -> str:
+        """How ``value`` relates to the limit: ``"="``, or a bound at the end of the scan
+        (``"at least"`` for a maximum, ``"at most"`` for a minimum)."""
+        if not self.at_range_end:
+            return "="
+        return "at least" if self.kind == "maximum" else "at most"
+
     def to_dict(self) -> dict:
         """JSON-ready dict (the scan arrays left out: see :meth:`to_pandas`)."""
         d = {k: v for k, v in asdict(self).items() if not k.startswith("scan")}
@@ -386,18 +394,26 @@ def minimum_damper(gear: Gear, *, speed: float, margin_: float = 1.0, param: str
     reach = max(5 * abs(nominal), 1.0)
     default = (-reach, 0.0) if negative else (0.0, reach)
     lo, hi = range_ if range_ is not None else default
-    gear.check_scan(param, lo, hi, default=range_ is None)
     note = (f"{param} is negative by the model's convention (more damping: more negative): the "
             "smallest damping is the largest passing value" if negative else "")
     axis = StudyAxis(param, model.Parameters.description(param) or param,
                      model.Parameters.unit(param), nominal, lo, hi, note=note)
-    ends = axis.params(gear, np.array([lo, hi]))
-    poly = model.linear_coefficients({**gear.values(), **ends}, gear.options)
-    if all(np.array_equal(c[0], c[-1]) for c in poly.coefficients.values()):
+    # a coefficient the equations ignore here (Csh under damper = coulomb, Cs with E and G)
+    # first: that is the answer, whatever the range
+    try:
+        with np.errstate(all="ignore"):
+            # the raw values, no rules applied: the question is the equations' own
+            poly = model.linear_coefficients({**gear.values(), param: np.array([lo, hi])},
+                                             gear.options)
+        no_effect = all(np.array_equal(c[0], c[-1]) for c in poly.coefficients.values())
+    except (ValueError, ArithmeticError):
+        no_effect = False  # the range check below says what is wrong with the ends
+    if no_effect:
         options = ", ".join(f"{k}={v}" for k, v in gear.options.items())
         raise InputError(f"param: {param} has no effect on this gear's linear equations (with "
                          f"its values{' and options ' + options if options else ''}); "
                          "nothing to size")
+    gear.check_scan(param, lo, hi, default=range_ is None)
     return limit_value(gear, axis, speed=speed, margin_=margin_,
                        kind="maximum" if negative else "minimum", vmin=vmin, progress=progress)
 
