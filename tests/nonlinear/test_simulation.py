@@ -167,13 +167,18 @@ def test_start_beyond_the_limits_is_diverged_at_once(table1, x0):
 
 
 @pytest.mark.parametrize("amplitude", [1e300, 1e20])
-def test_runaway_runway_input_stops_promptly(table1, amplitude):
+def test_runaway_runway_input_is_refused_promptly(table1, amplitude):
+    """A runway whose lateral velocity (2 pi A V / L: 3e22 m/s and more) would carry the gear
+    past its range within the smallest step is refused at once: it is the input, not a
+    divergence of the gear (see test_simulation_verdicts.py)."""
     import time
 
+    from shimmylab import InputError
+
     t0 = time.perf_counter()
-    r = simulate(table1, speed=50.0, t_end=1.0, runway=Runway("sine", amplitude, 1.0))
+    with pytest.raises(InputError, match="^runway AMPLITUDE: "):
+        simulate(table1, speed=50.0, t_end=1.0, runway=Runway("sine", amplitude, 1.0))
     assert time.perf_counter() - t0 < 10.0
-    assert r.summary.status == "diverged"
 
 
 def test_moderate_runway_is_not_cut_short(table1):

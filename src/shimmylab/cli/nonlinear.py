@@ -86,15 +86,26 @@ def simulate(source: SourceArg = None,
         print(json.dumps(summary, indent=2))
         return
     s = result.summary
+    units = dict(zip(gear.model.state_names, gear.model.state_units, strict=True))
     line = f"{gear.title or gear.source} at V = {speed:g} m/s: {s.status}"
+    if s.status == "no_motion":
+        line += " (nothing moved: every state stays at its equilibrium; the disturbance is zero)"
+    elif s.status == "at_rest":
+        line += (" (the motion has stopped: the gear comes to rest away from its equilibrium, "
+                 "at " + ", ".join(f"{k} {v:.4g} {units[k]}" for k, v in s.offset.items())
+                 + " from it)")
     if s.growth_rate_1_s is not None and s.forced is None:
         line += f", growth rate {s.growth_rate_1_s:.4g} 1/s"
+    elif s.status in ("decaying", "growing") and s.fit_periods is not None:
+        from shimmylab.nonlinear.simulation import MIN_FIT_PERIODS
+
+        line += (f", growth rate not estimated (the fitted peaks span {s.fit_periods} periods, "
+                 f"fewer than {MIN_FIT_PERIODS}; lengthen --t-end)")
     if s.frequency_hz is not None:
         line += f", frequency {s.frequency_hz:.4g} Hz"
     if s.diverged_at_s is not None:
         line += f" (stopped at t = {s.diverged_at_s:.4g} s)"
     print(line)
-    units = dict(zip(gear.model.state_names, gear.model.state_units, strict=True))
     print("amplitude (last fifth): " + ", ".join(f"{k} {v:.4g} {units[k]}"
                                                  for k, v in s.amplitude.items()))
     if s.forced is not None:

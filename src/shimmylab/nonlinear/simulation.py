@@ -24,8 +24,9 @@ there, cleanly, with the time recorded.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
@@ -47,6 +48,19 @@ BLOWUP = 1e3
 #: smaller steps (rates of 1e300 from a huge runway input) has diverged
 MIN_STEP = 1e-12
 MAX_ROWS = 1_000_000
+#: smallest disturbance (largest |x0|, |impulse| or runway amplitude, SI units) a run
+#: resolves: the integrator's absolute tolerance is ``atol`` times the disturbance, and
+#: below this the tolerance and the decaying response reach the subnormal range of
+#: double precision (below 2.2e-308), where LSODA stops at once and the arithmetic
+#: loses its digits; 1e-200 leaves 100 decades of decay above that range
+MIN_DISTURBANCE = 1e-200
+#: a runway must take at least this many of the integrator's smallest steps
+#: (``MIN_STEP`` of the run) to pass one wavelength (sine) or the bump under the tire
+RUNWAY_MIN_STEPS = 100
+#: smallest ``atol`` (relative to the disturbance): a smaller one asks LSODA for error
+#: control far below what double precision resolves of the response, and it crawls
+#: (1e-320 never finishes)
+MIN_ATOL = 1e-20
 
 
 @dataclass(frozen=True)
@@ -146,11 +160,11 @@ class ForcedResponse(Result):
     amplitude : dict of str -> float
         Steady forced amplitude of each state over the last fifth of the record
         (SI units of the state).
-    free_motion : {"decaying", "growing", "limit_cycle", "diverged"}
+    free_motion : {"decaying", "growing", "limit_cycle", "diverged", "at_rest", "no_motion"}
         What the gear does once the forcing is removed: the run continued
         from its final state with a smooth runway, classified alone.
     free_growth_rate_1_s : float or None
-        Growth rate of that free motion [1/s].
+        Growth rate of that free motion [1/s] (None where :func:`classify` gives none).
     linear_stable : bool
         All eigenvalues at this speed in the left half plane.
     """
@@ -169,20 +183,34 @@ class ResponseSummary(Result):
 
     Attributes
     ----------
-    status : {"decaying", "growing", "limit_cycle", "diverged", "forced"}
-        ``limit_cycle`` only for self-excited periodic motion; a gear whose
-        free motion decays but that is driven by a persistent runway input is
-        ``forced`` (its forced response in :attr:`forced`).
+    status : {"decaying", "growing", "limit_cycle", "diverged", "forced", "at_rest", \
+"no_motion"}
+        ``limit_cycle`` only for sustained self-excited periodic motion; a gear
+        whose free motion decays but that is driven by a persistent runway input
+        is ``forced`` (its forced response in :attr:`forced`); ``at_rest``: the
+        motion has stopped within the record with the gear held away from its
+        equilibrium (the states in :attr:`offset`); ``no_motion``: nothing moved
+        (every state stays at its equilibrium: the disturbance is zero).
     growth_rate_1_s : float or None
-        Least-squares growth rate of the peaks of the shimmy state [1/s].
+        Least-squares growth rate of the peaks of the shimmy state [1/s]; None
+        for ``at_rest``, ``no_motion``, ``diverged``, and where the fitted peaks
+        span fewer than :data:`MIN_FIT_PERIODS` periods (see :attr:`fit_periods`).
     frequency_hz : float or None
-        Frequency of the response from its peaks [Hz].
+        Frequency of the response from its peaks [Hz] (None for ``at_rest`` and
+        ``no_motion``).
     amplitude : dict of str -> float
         Largest |state - equilibrium| over the last fifth of the record (SI).
     diverged_at_s : float or None
         When the run left the model's range (:func:`divergence_limits`) [s].
     forced : ForcedResponse or None
         Under a sine runway: the forced response and the free motion.
+    offset : dict of str -> float
+        For ``at_rest``: each state held away from its equilibrium, and its
+        final value minus the equilibrium (mean over the last fifth, SI); empty
+        otherwise.
+    fit_periods : int or None
+        Number of periods spanned by the peaks the growth rate is fitted to (the
+        later half of the peaks); None where no peaks were fitted.
     """
 
     status: str
@@ -191,6 +219,8 @@ class ResponseSummary(Result):
     amplitude: dict[str, float]
     diverged_at_s: float | None
     forced: ForcedResponse | None = None
+    offset: dict[str, float] = field(default_factory=dict)
+    fit_periods: int | None = None
 
 
 @dataclass
@@ -276,6 +306,51 @@ class _Runaway(Exception):
         self.t = float(t)
 
 
+class _NotFinite(Exception):
+    """The vector field is not finite at a state within the divergence limits."""
+
+    def __init__(self, t: float):
+        super().__init__(t)
+        self.t = float(t)
+
+
+def _check_disturbance(x0: Mapping[str, float] | None, impulse: Mapping[str, float] | None,
+                       runway: RunwayInput | None, size: float) -> None:
+    """Refuse a non-zero disturbance below :data:`MIN_DISTURBANCE`, naming its largest entry."""
+    if not 0 < size < MIN_DISTURBANCE:
+        return
+    entries = [(abs(v), f"{what} {name}", v) for what, given in (("x0", x0), ("impulse", impulse))
+               for name, v in (given or {}).items()]
+    if isinstance(runway, Runway):
+        entries.append((abs(runway.amplitude), "runway AMPLITUDE", runway.amplitude))
+    _, name, value = max(entries, key=lambda e: e[0])
+    raise InputError(f"{name}: {value:g} is below the smallest disturbance a run resolves "
+                     f"({MIN_DISTURBANCE:g} in SI units, MIN_DISTURBANCE: smaller ones reach the "
+                     "subnormal range of double precision); give 0 for none")
+
+
+def _check_runway(runway: Runway, field_: Any, start: np.ndarray, speed: float,
+                  t_final: float, fastest: np.ndarray) -> None:
+    """Refuse a runway the integrator cannot follow: too short, or too steep."""
+    if runway.amplitude == 0 or speed == 0:
+        return
+    kind = "WAVELENGTH" if runway.kind == "sine" else "LENGTH"
+    passing = runway.length / speed  # time to pass one wavelength, or the bump [s]
+    step = MIN_STEP * t_final
+    if passing < RUNWAY_MIN_STEPS * step:
+        raise InputError(f"runway {kind}: the runway passes under the tire in {passing:.3g} s "
+                         f"per {kind.lower()} at {speed:g} m/s, less than {RUNWAY_MIN_STEPS} of "
+                         f"the integrator's smallest steps ({step:.3g} s); use a longer {kind}")
+    with np.errstate(all="ignore"):
+        peak = abs(runway.amplitude) * (2 if runway.kind == "sine" else 1) * np.pi \
+            / runway.length * speed
+        rates = [field_(start, speed, u) for u in (peak, -peak)]
+    if not math.isfinite(peak) or not all(np.all(np.abs(r) < fastest) for r in rates):
+        raise InputError(f"runway AMPLITUDE: the runway's lateral velocity (up to {peak:.3g} "
+                         "m/s) would carry the gear past the model's range within the "
+                         "integrator's smallest step; use a smaller AMPLITUDE")
+
+
 def _diverged_at_start(gear: Gear, start: np.ndarray, eq: np.ndarray, speed: float,
                        t: float = 0.0) -> SimulationResult:
     """The result of a run that diverged at once (at ``t``): only its initial state."""
@@ -315,10 +390,18 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
         Lateral runway input (or any object with ``velocity(t, speed)`` [m/s], such
         as the test rig's flywheel).
     rtol, atol : float
-        Integrator tolerances (``atol`` relative to the size of the disturbance).
+        Integrator tolerances (``atol`` relative to the size of the disturbance: the
+        largest |x0|, |impulse| or runway amplitude).
     progress : callable, optional
         ``progress(stage, t, t_end)``: the simulated time reached [s], at most
         every 1 % of the run (:data:`shimmylab._io.Progress`).
+
+    Raises
+    ------
+    InputError
+        For bad input, a non-zero disturbance below :data:`MIN_DISTURBANCE`, a
+        runway the integrator cannot follow, and a failed integration (LSODA's
+        message, naming the input: a failure is not a divergence).
     """
     if not math.isfinite(speed) or speed < 0:
         raise InputError(f"speed: must be a finite speed >= 0 (got {speed})")
@@ -335,6 +418,12 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
         for name, v in (given or {}).items():
             if not math.isfinite(v):
                 raise InputError(f"{what} {name}: must be a finite number (got {v})")
+    for what, tol in (("rtol", rtol), ("atol", atol)):
+        if not math.isfinite(tol) or tol <= 0:
+            raise InputError(f"{what}: must be a positive tolerance (got {tol})")
+    if atol < MIN_ATOL:
+        raise InputError(f"atol: must be at least {MIN_ATOL:g} (MIN_ATOL, relative to the "
+                         f"disturbance; got {atol:g})")
     eq = model.equilibrium(p, opts, speed=max(speed, 1e-3))[0]
     start = eq + _state_vector(gear, x0 or {}, "x0") + _state_vector(gear, impulse or {},
                                                                         "impulse")
@@ -363,6 +452,11 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
     stage = "simulating [s]"
     told = [0.0]
     t_final = float(dt * (rows - 1))
+    size = max(float(np.max(np.abs(start - eq))),
+               abs(runway.amplitude) if isinstance(runway, Runway) else 0.0)
+    _check_disturbance(x0, impulse, runway, size)
+    if isinstance(runway, Runway):
+        _check_runway(runway, field_, start, float(speed), t_final, fastest)
 
     def rhs(t: float, x: np.ndarray) -> np.ndarray:
         if progress is not None and t >= told[0] + 0.01 * t_final:
@@ -375,6 +469,10 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
             raise _Runaway(t)
         with np.errstate(all="ignore"):
             dx = field_(x, speed, runway.velocity(t, speed) if runway is not None else 0.0)
+        # a non-finite rate at a state within the limits: the input or the model failed
+        # there, the gear did not diverge
+        if not np.all(np.isfinite(dx)) and np.all(np.abs(x - eq) < limits):
+            raise _NotFinite(t)
         # a rate that would carry a state past its limit within the smallest step
         if not np.all(np.abs(dx) < fastest):
             raise _Runaway(t)
@@ -387,27 +485,43 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
 
     blowup.terminal = True  # type: ignore[attr-defined]  # solve_ivp's event attribute
     t_eval = np.linspace(0.0, dt * (rows - 1), rows)
-    size = float(np.max(np.abs(start - eq))) or 1.0
+    scaled_atol = atol * (size or 1.0)
+    # the input a failure is blamed on: the disturbance given (the tolerances are checked)
+    culprit = "runway" if runway is not None else "x0" if x0 else "impulse" if impulse \
+        else "speed"
     from scipy.integrate import solve_ivp
 
-    try:
-        # a step below MIN_STEP of the run cannot come from a response that stays within
-        # the limits: LSODA then stops (failed) and the run is called diverged there
-        sol = solve_ivp(rhs, (0.0, float(t_eval[-1])), start, method="LSODA", t_eval=t_eval,
-                        events=blowup, rtol=rtol, atol=atol * size,
-                        min_step=MIN_STEP * float(t_eval[-1]))
-    except _Runaway as stop:
-        return _diverged_at_start(gear, start, eq, speed, t=stop.t)
+    with warnings.catch_warnings(record=True) as caught:  # LSODA's own words, for the error
+        warnings.simplefilter("always")
+        try:
+            sol = solve_ivp(rhs, (0.0, float(t_eval[-1])), start, method="LSODA",
+                            t_eval=t_eval, events=blowup, rtol=rtol, atol=scaled_atol,
+                            min_step=MIN_STEP * float(t_eval[-1]))
+        except _Runaway as stop:
+            return _diverged_at_start(gear, start, eq, speed, t=stop.t)
+        except _NotFinite as stop:
+            raise InputError(f"{culprit}: the integration failed at t = {stop.t:.4g} s (the "
+                             "vector field is not finite at a state within the model's "
+                             "range); the gear did not diverge") from None
     diverged = float(sol.t_events[0][0]) if sol.t_events and len(sol.t_events[0]) else None
+    if sol.success or diverged is not None:
+        for w in caught:  # pass on any warning of a run that went through
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if not sol.success and diverged is None:
-        diverged = float(sol.t[-1]) if sol.t.size else 0.0
+        # within the limits (no event): the integrator failed, the gear did not diverge
+        told_ = "; ".join(dict.fromkeys(str(w.message).strip().rstrip(".") for w in caught))
+        where = float(np.asarray(sol.t)[-1]) if np.size(sol.t) else 0.0
+        raise InputError(f"{culprit}: the integration failed at t = {where:.4g} s (LSODA: "
+                         f"{str(sol.message).strip().rstrip('.')}"
+                         f"{'; ' + told_ if told_ else ''}); the gear did not diverge")
     x = sol.y.T
     result = SimulationResult(t=sol.t, x=x, state_names=model.state_names, equilibrium=eq,
                               speed_m_s=float(speed), diverged_at_s=diverged,
                               state_units=tuple(model.state_units))
     result.summary = classify(sol.t, x - eq, model.state_names, primary=primary_state(gear),
-                              diverged_at=diverged)
-    if isinstance(runway, Runway) and runway.kind == "sine" and diverged is None and speed > 0:
+                              diverged_at=diverged, equilibrium=eq)
+    if isinstance(runway, Runway) and runway.kind == "sine" and diverged is None and speed > 0 \
+            and result.summary.status != "no_motion":
         result.summary = _forced(gear, result, runway, dt=dt, rtol=rtol, atol=atol,
                                  progress=progress)
     return result
@@ -424,6 +538,8 @@ def _forced(gear: Gear, result: SimulationResult, runway: Runway, *, dt: float, 
     s = result.summary
     assert s is not None
     end = result.x[-1] - result.equilibrium
+    if np.max(np.abs(end)) < MIN_DISTURBANCE:  # nothing left to resolve: no free motion
+        end = np.zeros_like(end)
     names = gear.model.state_names
     def told(_stage: str, done: float, total: float | None) -> None:
         report(progress, "free motion, forcing removed [s]", done, total)
@@ -437,7 +553,8 @@ def _forced(gear: Gear, result: SimulationResult, runway: Runway, *, dt: float, 
         response_frequency_hz=s.frequency_hz, amplitude=dict(s.amplitude),
         free_motion=free.status, free_growth_rate_1_s=free.growth_rate_1_s,
         linear_stable=eigenvalues(gear, result.speed_m_s).stable)
-    status = "forced" if free.status == "decaying" else free.status
+    # a free motion that dies out (to the equilibrium or at rest) is not self-excited
+    status = "forced" if free.status in ("decaying", "at_rest", "no_motion") else free.status
     return replace(s, status=status, forced=forced)
 
 
@@ -454,7 +571,8 @@ def _peaks(t: np.ndarray, s: np.ndarray):
 
 
 def classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
-             diverged_at: float | None = None) -> ResponseSummary:
+             diverged_at: float | None = None,
+             equilibrium: np.ndarray | None = None) -> ResponseSummary:
     """Summary of a response: status, growth rate, frequency, amplitudes.
 
     Parameters
@@ -467,23 +585,34 @@ def classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
     primary : int
         State whose peaks measure growth and frequency.
     diverged_at : float, optional
+    equilibrium : ndarray, optional
+        The equilibrium (SI): a record within its round-off (:data:`NO_MOTION_ROUNDOFF`)
+        is ``no_motion``; default zero (then only an exactly zero record is).
 
     Returns
     -------
     ResponseSummary
-        ``status`` ("decaying", "growing", "limit_cycle" or "diverged"; a
-        periodic response is called ``limit_cycle`` here, and
-        :func:`simulate` tells forced from self-excited motion),
-        ``growth_rate_1_s`` (a least-squares fit of log peak amplitude
-        against time over the second half of the peaks above the numerical
-        noise floor; None when diverged), ``frequency_hz`` (from the mean
-        spacing of those peaks), ``amplitude`` (state -> largest |dx| over the
-        last fifth of the record), ``diverged_at_s``.
+        ``status``, in this order: ``no_motion`` (every state stays at its
+        equilibrium), ``diverged``, ``at_rest`` (no state still oscillates, by
+        :data:`CYCLE_MIN_OSCILLATION`, and some state rests away from the
+        equilibrium, by :data:`REST_OFFSET_RATIO`), ``limit_cycle`` (sustained
+        oscillation of the primary state whose last peaks are steady), else
+        ``growing`` or ``decaying``; :func:`simulate` tells forced from
+        self-excited motion. ``growth_rate_1_s``: a least-squares fit of log
+        peak amplitude against time over the second half of the peaks above
+        the numerical noise floor, given only where those span at least
+        :data:`MIN_FIT_PERIODS` periods (for a limit cycle, over its last five
+        peaks; for motion without oscillation, from the envelope at the start
+        and the end); ``frequency_hz`` (from the mean spacing of those peaks),
+        ``amplitude`` (state -> largest |dx| over the last fifth of the
+        record), ``diverged_at_s``, ``offset``, ``fit_periods``.
     """
-    out = _classify(t, dx, names, primary=primary, diverged_at=diverged_at)
+    out = _classify(t, dx, names, primary=primary, diverged_at=diverged_at,
+                    equilibrium=equilibrium)
     return ResponseSummary(status=out["status"], growth_rate_1_s=out["growth_rate_1_s"],
                            frequency_hz=out["frequency_hz"], amplitude=out["amplitude"],
-                           diverged_at_s=out["diverged_at_s"])
+                           diverged_at_s=out["diverged_at_s"], offset=out["offset"],
+                           fit_periods=out["fit_periods"])
 
 
 # Thresholds of classify (all relative, so that they hold for any units and amplitude):
@@ -497,26 +626,62 @@ STEADY_SPREAD = 0.01
 STEADY_PER_CYCLE = 2e-3
 #: and its amplitude is at least this fraction of the start's (not a decayed residue)
 CYCLE_MIN_AMPLITUDE = 1e-3
+#: sustained oscillation: over the last fifth of the record a state still swings about
+#: its mean there by at least this fraction of its largest |dx| over the run; a limit
+#: cycle needs it of the primary state (a gear come to rest at an offset has peaks that
+#: are steady, but only rtol-level wiggles about that offset)
+CYCLE_MIN_OSCILLATION = 1e-3
+#: at rest away from the equilibrium: no state oscillates (CYCLE_MIN_OSCILLATION), and
+#: some state's mean over the last fifth is at least CYCLE_MIN_OSCILLATION of its largest
+#: |dx| and this many times what is left of its swing there
+REST_OFFSET_RATIO = 10.0
+#: the growth rate is given only where the peaks it is fitted to (the later half) span
+#: at least this many periods, about twice as many periods of free motion in the record:
+#: fewer are biased by the beating of modes (the seed gear at 100 m/s after a bump: 4
+#: periods give -0.44 1/s, 16 give -3.69, 33 give -3.74, for a least damped mode at -3.77)
+MIN_FIT_PERIODS = 10
+#: no motion: every |dx| within this many ulps of its equilibrium value (0 at zero)
+NO_MOTION_ROUNDOFF = 4.0
 
 
 def _classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
-              diverged_at: float | None = None) -> dict[str, Any]:
+              diverged_at: float | None = None,
+              equilibrium: np.ndarray | None = None) -> dict[str, Any]:
     n_tail = max(2, len(t) // 5)
-    amp = {name: float(np.max(np.abs(dx[-n_tail:, k]))) for k, name in enumerate(names)}
+    tail = dx[-n_tail:]
+    amp = {name: float(np.max(np.abs(tail[:, k]))) for k, name in enumerate(names)}
     out: dict[str, Any] = {"status": "diverged", "growth_rate_1_s": None, "frequency_hz": None,
-           "amplitude": amp, "diverged_at_s": diverged_at}
+           "amplitude": amp, "diverged_at_s": diverged_at, "offset": {}, "fit_periods": None}
+    eq = np.zeros(dx.shape[1]) if equilibrium is None else np.asarray(equilibrium, float)
+    if diverged_at is None and np.all(np.abs(dx) <= NO_MOTION_ROUNDOFF * np.spacing(np.abs(eq))
+                                      * (eq != 0)):
+        out["status"] = "no_motion"
+        return out
     # peaks above the noise floor of the integration, second half of them
     tp, yp = _peaks(t, dx[:, primary])
     keep = yp > NOISE_FLOOR * np.max(np.abs(dx[:, primary]))
     tp, yp = tp[keep], yp[keep]
+    oscillates = len(tp) >= 2  # the record has oscillation peaks at all
     tp, yp = tp[len(tp) // 2:], yp[len(yp) // 2:]
     if len(tp) >= 2:
         out["frequency_hz"] = float((len(tp) - 1) / (tp[-1] - tp[0]))
     if diverged_at is not None:
         return out
+    # what is left of the motion over the last fifth: the swing about the mean there
+    largest = np.max(np.abs(dx), axis=0)
+    mean = np.mean(tail, axis=0)
+    swing = np.max(np.abs(tail - mean), axis=0)
+    still = swing < CYCLE_MIN_OSCILLATION * largest
+    held = still & (np.abs(mean) >= CYCLE_MIN_OSCILLATION * largest) \
+        & (np.abs(mean) >= REST_OFFSET_RATIO * swing)
+    if np.all(still | (largest == 0)) and np.any(held):
+        out.update(status="at_rest", frequency_hz=None,
+                   offset={name: float(mean[k]) for k, name in enumerate(names) if held[k]})
+        return out
+    sustained = not still[primary]
     if len(tp) >= 3 and np.all(yp > 0):
         sigma = float(np.polyfit(tp, np.log(yp), 1)[0])
-        out["growth_rate_1_s"] = sigma
+        out["fit_periods"] = len(tp) - 1
         # a limit cycle: the last peaks are steady (1 %) and no longer grow or decay
         last_t, last_y = tp[-5:], yp[-5:]
         tail_sigma = float(np.polyfit(last_t, np.log(last_y), 1)[0]) if len(last_t) >= 3 \
@@ -524,20 +689,26 @@ def _classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
         steady = np.ptp(last_y) <= STEADY_SPREAD * np.max(last_y)
         per_cycle = abs(tail_sigma) / out["frequency_hz"]
         scale = np.max(np.abs(dx[: max(2, len(t) // 20), primary])) + 1e-300
-        if per_cycle < STEADY_PER_CYCLE and steady and last_y[-1] > CYCLE_MIN_AMPLITUDE * scale:
+        if sustained and per_cycle < STEADY_PER_CYCLE and steady \
+                and last_y[-1] > CYCLE_MIN_AMPLITUDE * scale:
             out["status"] = "limit_cycle"
             out["growth_rate_1_s"] = tail_sigma
         else:
             out["status"] = "growing" if sigma > 0 else "decaying"
+            if out["fit_periods"] >= MIN_FIT_PERIODS:
+                out["growth_rate_1_s"] = sigma
         return out
     # too few oscillations: compare the envelope at the start and at the end
     start = np.max(np.abs(dx[: max(2, len(t) // 5)]), axis=0)
-    end = np.max(np.abs(dx[-n_tail:]), axis=0)
+    end = np.max(np.abs(tail), axis=0)
     k = int(np.argmax(start))
     ratio = end[k] / max(start[k], 1e-300)
     out["status"] = "growing" if ratio > 1 else "decaying"
     span = t[-1] - t[0]
-    out["growth_rate_1_s"] = float(np.log(max(ratio, 1e-300)) / (0.8 * span)) if span else None
+    if oscillates:  # an oscillation too short to fit: no rate (its envelope would bias it)
+        out["fit_periods"] = max(len(tp) - 1, 0)
+    elif span:
+        out["growth_rate_1_s"] = float(np.log(max(ratio, 1e-300)) / (0.8 * span))
     return out
 
 
