@@ -51,18 +51,20 @@ def curve_name(c: Any) -> str:
     return f"{c.mode or c.kind}, {band}"
 
 
+def _runs(flag: np.ndarray) -> list[tuple[int, int]]:
+    """``(start, stop)`` of every run of consecutive True entries (``flag[start:stop]``)."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], np.asarray(flag, int), [0]])))
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
 def _pieces(x: np.ndarray, y: np.ndarray, flag: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     """The runs of consecutive points where ``flag`` holds (two points or more)."""
-    out, start = [], None
-    for k in range(len(flag) + 1):
-        on = k < len(flag) and bool(flag[k])
-        if on and start is None:
-            start = k
-        elif not on and start is not None:
-            if k - start > 1:
-                out.append((x[start:k], y[start:k]))
-            start = None
-    return out
+    return [(x[a:b], y[a:b]) for a, b in _runs(flag) if b - a > 1]
+
+
+def _no_onset_label(lo: float, hi: float) -> str:
+    """No destabilizing crossing in the range, but unstable at its start."""
+    return f"unstable at {lo:g} m/s, no onset up to {hi:g} m/s"
 
 
 def _subcritical_pieces(c: Any) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -257,17 +259,14 @@ def study_figure(ds: Any, axis: Any, *, ax: Any = None) -> Figure:
     # no destabilizing crossing: stable up to vmax only if stable at vmin to begin with
     stable0 = _stable_at_vmin(ds, none.shape)
     for mask, color, text in ((none & stable0, "tab:green", f"stable up to {hi:g} m/s"),
-                              (none & ~stable0, "tab:red",
-                               f"unstable at {lo:g} m/s, no onset up to {hi:g} m/s")):
-        if not mask.any():
-            continue
+                              (none & ~stable0, "tab:red", _no_onset_label(lo, hi))):
         # every run of such points, as a band reaching the top of the range
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
-        for a, b in zip(edges[::2], edges[1::2] - 1, strict=True):
-            left = x[a] if a == 0 else 0.5 * (x[a - 1] + x[a])
-            right = x[b] if b == len(x) - 1 else 0.5 * (x[b] + x[b + 1])
+        for n, (first, stop) in enumerate(_runs(mask)):
+            last = stop - 1
+            left = x[first] if first == 0 else 0.5 * (x[first - 1] + x[first])
+            right = x[last] if last == len(x) - 1 else 0.5 * (x[last] + x[last + 1])
             ax1.axvspan(left, right, ymin=0.9, ymax=1.0, color=color, alpha=0.35,
-                        label=text if a == edges[0] else None)
+                        label=text if n == 0 else None)
             ax1.annotate(text, (0.5 * (left + right), hi), ha="center", va="bottom",
                          fontsize=7, color=color)
     if none.any():
@@ -448,8 +447,7 @@ def hopf_curves_figure(result: Any, *, ax: Any = None, title: str = "",
         is drawn).
     gear : Gear, optional
         The gear the curves are of: its source, model and options head the title
-        (as in :func:`map_figure`); without it (or ``result.source``), the title
-        names no gear.
+        (as in :func:`map_figure`); without it, the title names no gear.
 
     Returns
     -------
@@ -469,8 +467,7 @@ def hopf_curves_figure(result: Any, *, ax: Any = None, title: str = "",
     a.set_ylabel(f"{result.yname} [{result.yunit}]")
     a.grid(alpha=0.3)
     fixed = f" at V = {result.speed:g} m/s" if result.speed is not None else ""
-    head = title or (_gear_head(base_attrs(gear)) if gear is not None
-                     else getattr(result, "source", ""))
+    head = title or (_gear_head(base_attrs(gear)) if gear is not None else "")
     a.set_title(wrap_title(f"{head + ': ' if head else ''}Hopf curves{fixed} (the stability "
                            "boundary in the plane), criticality of the onset and "
                            "codimension-two points", 110), fontsize=8)
@@ -535,8 +532,7 @@ def sweep_figure(result: Any, *, ax: Any = None) -> Figure:
                    color="tab:green", ms=4, label=f"no crossing up to {hi:g} m/s")
         if (none & ~stable0).any():
             a.plot(x[none & ~stable0], np.full((none & ~stable0).sum(), lo), "v",
-                   color="tab:red", ms=4,
-                   label=f"unstable at {lo:g} m/s, no onset up to {hi:g} m/s")
+                   color="tab:red", ms=4, label=_no_onset_label(lo, hi))
         if bad.any():  # no result: a grey mark on the axis, never a speed
             a.plot(x[bad], np.full(bad.sum(), lo), "x", color="0.45", ms=5,
                    label=UNRESOLVED_LABEL)
@@ -567,8 +563,7 @@ def sweep_figure(result: Any, *, ax: Any = None) -> Figure:
             a.pcolormesh(cell_edges(xs), cell_edges(ys),
                          np.ma.masked_where(~unstable0, np.ones(z.shape)), shading="flat",
                          cmap=ListedColormap(["tab:red"]), alpha=0.55)
-            handles.append(Patch(color="tab:red", alpha=0.55,
-                                 label=f"unstable at {lo:g} m/s, no onset up to {hi:g} m/s"))
+            handles.append(Patch(color="tab:red", alpha=0.55, label=_no_onset_label(lo, hi)))
         if flag is not None:
             handles.append(_hatch_unresolved(a, xs, ys, flag))
         if handles:

@@ -312,7 +312,6 @@ def limit_value(gear: Gear, axis: StudyAxis, *, speed: float, margin_: float = 1
 def _beyond_accepted(gear: Gear, axis: StudyAxis, value: float) -> bool:
     """Whether the gear can take ``value`` of the axis (a parameter: its bounds and rules)."""
     try:
-        axis.params(gear, np.array([value]))
         gear.model.linear_coefficients({**gear.values(), **axis.params(gear, np.array([value]))},
                                        gear.options)
     except (InputError, ValueError, ArithmeticError):
