@@ -22,6 +22,12 @@ looks at (the seed gear's 10,000 random configurations of that benchmark):
 Printed: microseconds per matrix (CPU, the best of ``--repeat``), the share of
 check points where the polynomial count is sure, and the cost per configuration
 of counting the post-check's points either way.
+
+Where numba is installed (it is not a project dependency), also: the LAPACK
+routines ``dgeev`` runs for eigenvalues only (``dgebal``, ``dgehd2``,
+``dlahqr``), called from a compiled loop through ``scipy.linalg.cython_lapack``
+with no Python or numpy overhead, stage by stage, and whether their eigenvalues
+equal numpy's bit for bit: what the routine itself costs, not its wrapper.
 """
 
 from __future__ import annotations
@@ -115,6 +121,62 @@ def check_points(batch) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return rows, p[rows, cols], cols < len(_LOW_PROBES)
 
 
+def lapack_stages(a: np.ndarray, repeat: int) -> None:
+    """Time dgebal, dgehd2 and dlahqr on the stack from a numba loop (cumulative stages)."""
+    try:
+        import ctypes
+
+        import numba
+        from numba.extending import get_cython_function_address
+    except ImportError:
+        print("numba not installed: the LAPACK stage split is skipped")
+        return
+
+    def routine(name: str, nargs: int):
+        address = get_cython_function_address("scipy.linalg.cython_lapack", name)
+        return ctypes.CFUNCTYPE(None, *([ctypes.c_void_p] * nargs))(address)
+
+    dgebal, dgehd2, dlahqr = routine("dgebal", 8), routine("dgehd2", 8), routine("dlahqr", 14)
+
+    @numba.njit
+    def run(a, stages, out):  # stages: 0 copy only, 1 + dgebal, 2 + dgehd2, 3 + dlahqr
+        m, n, _ = a.shape
+        h = np.empty((n, n))
+        scale, tau, work = np.empty(n), np.empty(n), np.empty(n)
+        wr, wi, z = np.empty(n), np.empty(n), np.empty(1)
+        ii = np.zeros(8, np.int32)  # n, ilo, ihi, info, ldh, wantt, wantz, 1
+        job = np.array([ord("B")], np.uint8)
+        for k in range(m):
+            for i in range(n):
+                for j in range(n):
+                    h[j, i] = a[k, i, j]  # column-major for Fortran
+            ii[0], ii[1], ii[2], ii[4], ii[5], ii[6], ii[7] = n, 1, n, n, 0, 0, 1
+            if stages >= 1:
+                dgebal(job.ctypes, ii[0:].ctypes, h.ctypes, ii[4:].ctypes, ii[1:].ctypes,
+                       ii[2:].ctypes, scale.ctypes, ii[3:].ctypes)
+            if stages >= 2:
+                dgehd2(ii[0:].ctypes, ii[1:].ctypes, ii[2:].ctypes, h.ctypes, ii[4:].ctypes,
+                       tau.ctypes, work.ctypes, ii[3:].ctypes)
+            if stages >= 3:
+                dlahqr(ii[5:].ctypes, ii[6:].ctypes, ii[0:].ctypes, ii[1:].ctypes, ii[2:].ctypes,
+                       h.ctypes, ii[4:].ctypes, wr.ctypes, wi.ctypes, ii[7:].ctypes,
+                       ii[7:].ctypes, z.ctypes, ii[7:].ctypes, ii[3:].ctypes)
+                for i in range(n):
+                    out[k, i] = complex(wr[i], wi[i]) if ii[3] == 0 else complex(np.nan, np.nan)
+
+    out = np.empty(a.shape[:2], complex)
+    names = ["copy into a Fortran array", "+ dgebal (balancing)",
+             "+ dgehd2 (Hessenberg reduction)", "+ dlahqr (double-shift QR)"]
+    print(f"LAPACK stages from a compiled loop (numba {numba.__version__}), cumulative:")
+    for stages, name in enumerate(names):
+        run(a[:2], stages, out[:2])  # compile
+        t = best(lambda stages=stages: run(a, stages, out), repeat) / len(a)
+        print(f"  {name:34s} {t * 1e6:6.2f} us per matrix")
+    same = np.sort_complex(out) == np.sort_complex(np.linalg.eigvals(a))
+    print(f"  eigenvalues equal to numpy's bit for bit at {same.all(axis=1).mean():.1%} "
+          f"of the matrices")
+
+
 def best(f, repeat: int) -> float:
     times = []
     for _ in range(repeat):
@@ -155,6 +217,7 @@ def main() -> None:
     print(f"post-check counts per configuration: eigenvalues {per * t_numpy * 1e3:.4f} ms; "
           f"polynomial, then eigenvalues where not sure "
           f"{per * (t_poly + (1 - sure.mean()) * t_numpy) * 1e3:.4f} ms")
+    lapack_stages(a, args.repeat)
 
 
 if __name__ == "__main__":
