@@ -517,7 +517,6 @@ def design_margin(source: SourceArg = None, speed: SpeedReq = REQUIRED,
     if vmin is not None and vmin >= speed:
         raise InputError(f"--vmin {vmin:g}: must be below the speed asked about "
                          f"(--speed {speed:g} m/s)")
-    _check_reach(speed, required)
     gear = _gear(source, set_, tire, option)
     r = margin(gear, speed=speed, required=required, vmin=vmin)
     if plot:
@@ -566,22 +565,11 @@ def _limit_report(gear: Gear, r, json_: bool) -> None:
     _print_rules(gear)
 
 
-def _check_reach(speed: float, margin_: float) -> None:
-    """The design search runs up to 3 x margin x speed: within the engine's MAX_SPEED."""
-    from shimmylab.linear.stability import MAX_SPEED
-
-    if 3 * margin_ * speed > MAX_SPEED:
-        raise InputError(f"--speed {speed:g}: the design search would run to "
-                         f"{3 * margin_ * speed:g} m/s, beyond the {MAX_SPEED:g} m/s the engine "
-                         "resolves (MAX_SPEED); use a smaller speed")
-
-
 def _check_design(speed: float, margin_: float, vmin: float | None) -> None:
     """--speed, --margin and --vmin of a design search, checked before any work."""
     check_number("--speed", speed, minimum=0.0, what="speed")
     check_number("--margin", margin_, minimum=1.0, inclusive=True, what="margin")
     check_number("--vmin", vmin, minimum=0.0, inclusive=True, what="speed")
-    _check_reach(speed, margin_)
     if vmin is not None and vmin >= margin_ * speed:
         raise InputError(f"--vmin {vmin:g}: must be below the speed the design must reach "
                          f"(--margin x --speed = {margin_ * speed:g} m/s)")

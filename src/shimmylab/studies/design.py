@@ -79,6 +79,10 @@ class MarginResult(Result):
         return d
 
 
+SEARCH = 3.0
+"""Design searches look for crossings up to ``SEARCH * margin * speed``."""
+
+
 def _check(speed: float, margin_: float, *, name: str = "margin_",
            search: float | None = None) -> None:
     """``speed`` and the margin (argument ``name``); with ``search``, the speed the search
@@ -90,11 +94,12 @@ def _check(speed: float, margin_: float, *, name: str = "margin_",
     if search is not None and search * margin_ * speed > MAX_SPEED:
         raise InputError(f"speed: {speed:g} m/s: the search would run to "
                          f"{search * margin_ * speed:g} m/s, beyond the {MAX_SPEED:g} m/s the "
-                         "engine resolves (MAX_SPEED); use a smaller speed")
+                         "engine resolves (MAX_SPEED); use a smaller speed"
+                         + (" or margin" if margin_ > 1 else ""))
 
 
 def margin(gear: Gear, *, speed: float, required: float = 1.0, vmin: float | None = None,
-           search: float = 3.0) -> MarginResult:
+           search: float = SEARCH) -> MarginResult:
     """Critical speed over the highest operating speed.
 
     Parameters
@@ -248,7 +253,7 @@ def limit_value(gear: Gear, axis: StudyAxis, *, speed: float, margin_: float = 1
     progress : callable, optional
         ``progress(stage, done, total)``.
     """
-    _check(speed, margin_)
+    _check(speed, margin_, search=SEARCH)
     if kind not in ("minimum", "maximum"):
         raise ValueError(kind)
     lo, _ = speed_range(gear, vmin, None)
@@ -297,9 +302,9 @@ def limit_value(gear: Gear, axis: StudyAxis, *, speed: float, margin_: float = 1
     report(progress, f"critical speed at the {kind} {axis.name}", done, steps)
     if value is not None:
         moved = {k: float(v[0]) for k, v in axis.params(gear, np.array([value])).items()}
-        r = critical_speeds(gear.with_values(**moved), vmin=lo, vmax=3 * target)
+        r = critical_speeds(gear.with_values(**moved), vmin=lo, vmax=SEARCH * target)
         crit = r.critical_speed_m_s
-    scan = _scan(gear, axis, values, lo, 3 * target)
+    scan = _scan(gear, axis, values, lo, SEARCH * target)
     return LimitResult(parameter=axis.name, unit=axis.unit, kind=kind, value=value,
                        target_m_s=target, passing_intervals=intervals,
                        range=(float(axis.start), float(axis.stop)),
