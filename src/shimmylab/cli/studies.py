@@ -192,10 +192,7 @@ def map_cmd(source: SourceArg = None,
     if chunk < 1:
         raise InputError(f"--chunk-size: must be at least 1 (got {chunk})")
     check_number("--speed", speed, minimum=0.0, inclusive=True, what="speed")
-    names = [g.partition("=")[0].strip() for g in grid or []]
-    for name in names:  # (the API takes the axes by name: a repeated one would be lost)
-        if names.count(name) > 1:
-            raise InputError(f"--grid {name}: given twice; a map needs two different axes")
+    _check_distinct_grid(grid, "a map")
     _check_map_speeds(speed, grid)
     gear = _gear(source, set_, tire, option)
     axes = _axes_from_grid(gear, grid)
@@ -265,8 +262,17 @@ def _write_curves(curves, axes: list[tuple[str, str]], path: str) -> None:
                        ("criticality", "-"), ("inside_unstable", "-")], rows())
 
 
+def _check_distinct_grid(grid: list[str] | None, what: str) -> None:
+    """Refuse a --grid axis given twice (the API takes the axes by name: one would be lost)."""
+    names = [g.partition("=")[0].strip() for g in grid or []]
+    for name in names:
+        if name and names.count(name) > 1:
+            raise InputError(f"--grid {name}: given twice; {what} needs two different axes")
+
+
 def _plane_axes(gear: Gear, grid: list[str] | None):
     """The two axes of a plane: ``--grid NAME=START:STOP`` (a COUNT, if given, is not used)."""
+    _check_distinct_grid(grid, "a plane")
     texts = []
     for text in grid or []:
         name, sep, spec = text.partition("=")
@@ -287,8 +293,6 @@ def _plane_axes(gear: Gear, grid: list[str] | None):
         raise InputError(message) from None
     if len(axes) != 2:
         raise InputError(f"--grid: a plane needs exactly two axes (got {len(axes)})")
-    if axes[0].name == axes[1].name:
-        raise InputError(f"--grid: the two axes are both {axes[0].name}")
     for a in axes:
         if a.start == a.stop:
             raise InputError(f"--grid {a.name}: START and STOP are equal ({a.start:g})")
