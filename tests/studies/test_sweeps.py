@@ -229,3 +229,16 @@ def test_no_room_on_disk_is_refused_up_front(table1, tmp_path, monkeypatch):
         sweep(table1, axes, out=str(tmp_path / "r.nc"))
     assert list(tmp_path.iterdir()) == []
     sweep(table1, axes)  # no output: nothing to check
+
+
+def test_a_refused_grid_value_names_its_axis_once():
+    """A model message that names the parameter already is not prefixed with it again
+    ("axes Ks: Ks is not used ..." read as two names); one that does not is."""
+    from shimmylab import load_source
+
+    gear = load_source("xiao2025-table1").with_values(E=1e9, G=3e8)
+    with pytest.raises(InputError, match=r"^axes: Ks is not used when E and G are given"):
+        sweep(gear, [parse_grid("Ks=1e5:1e6:3", gear.model.Parameters.names())])
+    base = load_source("xiao2025-table1")
+    with pytest.raises(InputError, match=r"^axes Csh: xiao2025-table1: parameter 'Csh' = -5"):
+        sweep(base, [parse_grid("Csh=-5:10:3", base.model.Parameters.names())])

@@ -239,7 +239,11 @@ def check_grid_values(gear: Gear, axes: Sequence[GridAxis]) -> None:
         try:
             gear.with_values(**dict(zip(names, corner, strict=True)))
         except InputError as exc:
-            raise InputError(f"axes {', '.join(names)}: {exc}") from None
+            message = str(exc)
+            # a message that starts with an axis name names it already
+            named = any(message.startswith((f"{n}:", f"{n} ")) for n in names)
+            raise InputError(f"axes: {message}" if named
+                             else f"axes {', '.join(names)}: {message}") from None
 
 
 #: an axis with more points than this is evaluated point by point (never as a whole)
