@@ -91,7 +91,7 @@ def test_api_map_traces_the_hopf_curves(api_map, stages):
 
 def test_cli_writes_the_api_curves_point_for_point(api_map, cli_map):
     tmp, rows, _ = cli_map
-    expected = [(i, c.kind, c.mode or "-", str(bool(c.closed)).lower(), float(x), float(y),
+    expected = [(i, c.kind, c.modes[k], str(bool(c.closed)).lower(), float(x), float(y),
                  float(f), float(c.l1[k]), crit or "-", str(bool(c.others_unstable[k])).lower())
                 for i, c in enumerate(api_map.curves)
                 for k, (x, y, f, crit) in enumerate(zip(c.x, c.y, c.frequency, c.criticality,
@@ -182,10 +182,10 @@ def test_hopf_curves_figure_names_the_gear(gear7):
     from shimmylab.plots.studies import hopf_curves_figure
 
     res = gear7.hopf_curves(V=sl.linspace(0.5, 100, 2), Fz=sl.linspace(20e3, 120e3, 2))
-    title = hopf_curves_figure(res, gear=gear7).axes[0].get_title()
-    # as the map figure names it: source (model, options)
+    title = hopf_curves_figure(res).axes[0].get_title()
+    # as the map figure names it: source (model, options), from the result itself
     assert title.startswith(f"{gear7.source} ({gear7.model.name}") and "Hopf curves" in title
-    assert gear7.source not in hopf_curves_figure(res).axes[0].get_title()
+    assert res.plot().axes[0].get_title() == title
 
 
 def test_boundary_cli_figure_names_the_gear(tmp_path, monkeypatch):

@@ -20,6 +20,7 @@ nonlinear, studies); it adds no numerics of its own.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Any, cast
@@ -187,7 +188,7 @@ class MapResult(DatasetResult):
         coefficient along them and their codimension-two points
         (:func:`shimmylab.studies.boundary.hopf_curves` seeded by the map: the
         curves ``shimmylab map --boundary`` writes); None when not traced
-        (``boundary=False``, a :func:`logspace` axis, or not two axes).
+        (``boundary=False`` or a :func:`logspace` axis).
     curves : list of BoundaryCurve
         ``boundary.curves`` (empty when not traced); each with ``l1`` [-],
         ``criticality`` and ``others_unstable`` per point.
@@ -422,7 +423,11 @@ class Gear(_GearData):
         lyapunov : bool
             Compute the first Lyapunov coefficient along the curves (and the GH points).
         **axes : Span
-            The plane: two axes, ``V`` and/or parameters (only the ends are used).
+            The plane: two axes, ``V`` and/or parameters. Only the ends are used
+            (the curves are continued, not sampled; ``lines`` sets the seed lines):
+            give ``linspace(start, stop, 2)``; any other count is not used, and a
+            ``UserWarning`` naming the axis says so (as ``shimmylab boundary``'s
+            note on a ``--grid`` COUNT).
 
         Returns
         -------
@@ -431,6 +436,11 @@ class Gear(_GearData):
         grid = _axes(cast(dict[str, Any], axes))
         if len(grid) != 2:
             raise InputError(f"axes: a plane needs exactly two axes (got {len(grid)})")
+        for a in grid:
+            if a.count != 2:  # said, not dropped in silence
+                warnings.warn(f"{a.name}: the count {a.count} is not used (the curves are "
+                              "continued, not sampled; lines= sets the seed lines): give "
+                              f"linspace({a.start:g}, {a.stop:g}, 2)", UserWarning, stacklevel=2)
         if speed is None and "V" not in (grid[0].name, grid[1].name):
             raise InputError("speed: a plane of two parameters needs a fixed speed")
         return hopf_curves(self, grid[0], grid[1], speed=speed, lines=lines, lyapunov=lyapunov)
@@ -593,15 +603,28 @@ def stability_map_of(gear: _GearData, *, speed: float | None = None, boundary: b
     allow_large : bool
         Lift the size limit :data:`shimmylab.studies.sweeps.MAX_POINTS`.
     **axes : Span
-        ``V=linspace(0, 200, 201)`` and/or parameter axes; dimensions keep this order.
+        Exactly two: ``V=linspace(0, 200, 201)`` and/or parameter axes; dimensions
+        keep this order.
 
     Returns
     -------
     MapResult
         The map and, in ``boundary``, its curves (``curves``) and codimension-two
         points (``points``).
+
+    Raises
+    ------
+    InputError
+        ``axes``: not exactly two axes (one is a :func:`sweep`, or
+        :meth:`Gear.modes` along V; three cannot be drawn as a map); bad axes,
+        speed or output file.
     """
     grid = _axes(axes)
+    if len(grid) != 2:  # one axis is a sweep (or gear.modes), three cannot be drawn
+        raise InputError(f"axes: a stability map needs exactly two axes (got {len(grid)}: "
+                         f"{', '.join(a.name for a in grid)}); for one axis use sweep() "
+                         "(critical speed against a parameter) or Gear.modes (eigenvalues "
+                         "at one speed)")
     if out is not None:  # refused before any work
         check_output_path(out)
     with executor(scheduler=scheduler, workers=workers) as runner:
@@ -609,7 +632,7 @@ def stability_map_of(gear: _GearData, *, speed: float | None = None, boundary: b
                            progress=progress, allow_large=allow_large)
     linear = not any(a.log for a in grid)  # curves trace on linear axes
     traced = None
-    if boundary and len(grid) == 2 and linear:
+    if boundary and linear:
         if progress is not None:
             progress("tracing the boundary curves", 0, None)
         traced = hopf_curves(gear, grid[0], grid[1], speed=speed, grid=ds)

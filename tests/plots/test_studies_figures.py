@@ -102,3 +102,76 @@ def test_no_onset_is_stable_up_to_vmax_only_where_stable_at_vmin():
     fig = study_figure(ds, axis)
     texts = [t.get_text() for t in fig.axes[0].texts]
     assert texts and all(t == "unstable at 0.5 m/s, no onset up to 5 m/s" for t in texts)
+
+
+def _codim_markers(fig):
+    """The codimension-two points a figure marks: (legend label, x, y) of each marker."""
+    from shimmylab.plots.studies import CODIM_TWO_STYLE
+
+    texts = {text for _m, _f, text in CODIM_TWO_STYLE.values()}
+    ax = fig.axes[0]
+    handles, labels = ax.get_legend_handles_labels()
+    styles = {lab: (h.get_marker(), h.get_markerfacecolor()) for h, lab in
+              zip(handles, labels, strict=True) if lab in texts}
+    marks = sorted((ln.get_marker(), float(ln.get_xdata()[0]), float(ln.get_ydata()[0]))
+                   for ln in ax.get_lines()
+                   if len(ln.get_xdata()) == 1 and ln.get_linestyle() == "None")
+    return styles, marks
+
+
+def test_study_maps_mark_the_codim_two_points_as_map_does(tmp_path, monkeypatch):
+    """``shimmylab study``'s maps computed the HH/GH points and drew none; ``map --plot``
+    draws them. Table 1's (V, Lg) map has the HH point where the two curves cross (about
+    159 m/s, Lg 0.52 m): the study's map marks it as ``MapResult.plot()`` marks the same
+    plane's (the same markers and legend), where ``sl.stability_map`` locates it."""
+    import xarray as xr
+
+    import shimmylab as sl
+    import shimmylab.cli.studies as cli_studies
+    from shimmylab.cli import run
+
+    figures = {}
+    monkeypatch.setattr(cli_studies, "save_figure",
+                        lambda fig, path: figures.__setitem__(path.rsplit("/", 1)[-1], fig))
+    out = tmp_path / "study"
+    assert run(["study", "--out", str(out), "--points", "5", "--map-speeds", "41",
+                "--quiet"]) == 0
+    ds = xr.load_dataset(out / "map-V-Lg.nc", engine="h5netcdf")
+    lg, v = ds["Lg"].values, ds["V"].values
+    mp = sl.stability_map(sl.load(), V=sl.linspace(float(v[0]), float(v[-1]), v.size),
+                          Lg=sl.linspace(float(lg[0]), float(lg[-1]), lg.size))
+    assert [p.kind for p in mp.points] == ["HH"]
+    styles, marks = _codim_markers(figures["map-V-Lg.png"])
+    api_styles, api_marks = _codim_markers(mp.plot())
+    assert styles == api_styles and set(styles) == {
+        "HH: Hopf-Hopf (two modes on the boundary)"}
+    assert len(marks) == len(api_marks) == 1
+    (m, x, y), (am, ax_, ay) = marks[0], api_marks[0]
+    assert m == am == "s"
+    assert (x, y) == pytest.approx((ax_, ay), rel=1e-9)
+    assert (x, y) == pytest.approx((mp.points[0].x, mp.points[0].y), rel=1e-12)
+    # the HH point: two pairs on the axis there (numpy, the gear at that Lg and speed)
+    eigs = sl.load().replace(Lg=y).modes(x).eigenvalues
+    on_axis = eigs[(eigs.imag > 0) & (np.abs(eigs.real) < 1e-8 * np.abs(eigs))]
+    assert len(on_axis) == 2
+
+
+def test_curve_labels_are_written_where_they_hold():
+    """Each stretch of one crossing-mode label is named on the curve at a point of that
+    stretch (the label ``critical`` gives the crossing there): Table 1's curve from Csh = 0
+    is torsion at its start and lateral bending further on, and says so in both places."""
+    import shimmylab as sl
+
+    res = sl.load().hopf_curves(V=sl.linspace(0, 200, 2), Csh=sl.linspace(0, 300, 2),
+                                lyapunov=False)
+    for fig in (res.plot(), map_figure(sl.stability_map(
+            sl.load(), boundary=False, V=sl.linspace(0, 200, 5),
+            Csh=sl.linspace(0, 300, 4)).dataset, res.curves, "V", "Csh")):
+        notes = [(t.get_text(), t.xy) for t in fig.axes[0].texts]
+        runs = sum(1 + sum(a != b for a, b in zip(c.modes[:-1], c.modes[1:], strict=True))
+                   for c in res.curves)
+        assert len(notes) == runs
+        for text, (x, y) in notes:
+            assert any(c.modes[k] == text for c in res.curves
+                       for k in np.flatnonzero((c.x == x) & (c.y == y)))
+        assert {"torsion", "lateral bending"} <= {t for t, _xy in notes}

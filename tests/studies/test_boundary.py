@@ -311,3 +311,127 @@ def test_hysteresis_only_where_every_other_mode_is_stable():
     assert hi.subcritical.all() and hi.others_unstable.all() and not hi.hysteresis.any()
     labels = hopf_curves_figure(res).axes[0].get_legend_handles_labels()[1]
     assert SUBCRITICAL_LABEL in labels and INSIDE_LABEL in labels
+
+
+# ------------------------------------------------- one answer for the API, the CLI, critical
+def test_a_span_count_is_said_unused_and_changes_nothing():
+    """``Gear.hopf_curves`` uses only the ends of each Span (the curves are continued, not
+    sampled), as ``shimmylab boundary`` uses only START:STOP of ``--grid``: a count other
+    than 2 is said to be unused in a warning naming the axis (the CLI's note on a
+    COUNT), and the curves are the same as from the ends alone."""
+    import warnings
+
+    import shimmylab as sl
+
+    g = sl.load("thota-7dof")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the ends alone: nothing to say
+        ends = g.hopf_curves(V=sl.linspace(0.5, 100, 2), Fz=sl.linspace(20e3, 120e3, 2),
+                             lyapunov=False)
+    with pytest.warns(UserWarning, match=r"^Fz: the count 31 is not used") as said:
+        counted = g.hopf_curves(V=sl.linspace(0.5, 100, 2), Fz=sl.linspace(20e3, 120e3, 31),
+                                lyapunov=False)
+    assert len(said) == 1 and "lines=" in str(said[0].message)
+    assert ends.to_pandas().equals(counted.to_pandas())
+    assert len(ends.curves) == 2
+
+
+def test_boundary_cli_notes_a_count(capsys):
+    assert run(["boundary", "thota-7dof", "--grid", "V=0.5:100", "--grid", "Fz=2e4:1.2e5:31",
+                "--no-lyapunov"]) == 0
+    err = capsys.readouterr().err
+    assert "--grid Fz=2e4:1.2e5:31: the COUNT is not used" in err
+
+
+def test_hopf_curves_plot_names_the_gear_and_imports_no_matplotlib(result):
+    """``HopfCurves.plot()`` is :func:`hopf_curves_figure` (as ``MapResult.plot()`` is the map
+    figure), the gear read from the result; computing one never imports matplotlib."""
+    import subprocess
+    import sys
+
+    from shimmylab.plots.studies import hopf_curves_figure
+
+    assert (result.source, result.model) == ("thota-7dof", "thota-7dof")
+    d = result.to_dict()
+    assert (d["source"], d["model"], d["options"]) == (result.source, result.model,
+                                                      result.options)
+    fig = result.plot()
+    title = fig.axes[0].get_title()
+    assert title.startswith("thota-7dof (thota-7dof") and "Hopf curves" in title
+    same = hopf_curves_figure(result).axes[0]
+    assert title == same.get_title()
+    assert fig.axes[0].get_legend_handles_labels()[1] == same.get_legend_handles_labels()[1]
+    code = ("import sys, shimmylab as sl\n"
+            "g = sl.load('thota-7dof')\n"
+            "r = g.hopf_curves(V=sl.linspace(0.5, 100, 2), Fz=sl.linspace(2e4, 1.2e5, 2),"
+            " lyapunov=False)\n"
+            "assert len(r.curves) == 2\n"
+            "print('matplotlib' in sys.modules)\n")
+    run_ = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert run_.returncode == 0, run_.stderr
+    assert run_.stdout.strip() == "False"
+
+
+def test_boundary_cli_json_names_the_gear_from_the_result(capsys):
+    import json
+
+    assert run(["boundary", "thota-7dof", "--grid", "V=0.5:100", "--grid", "Fz=20000:120000",
+                "--no-lyapunov", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert (data["model"], data["source"]) == ("thota-7dof", "thota-7dof")
+    assert data["options"] == dict(load_source("thota-7dof").options)
+
+
+@pytest.fixture(scope="module")
+def table1_plane():
+    """Table 1 over V 0-200 m/s x Csh 0-300: the curve from Csh = 0 (where ``critical``
+    calls the 12.15 Hz crossing torsion) bends into a lateral-bending crossing at higher Csh."""
+    table1 = load_source("xiao2025-table1")
+    return table1, hopf_curves(table1, GridAxis("V", 0.0, 200.0, 2),
+                               GridAxis("Csh", 0.0, 300.0, 2), lyapunov=False)
+
+
+def test_a_crossing_gets_the_label_critical_gives_it(table1_plane):
+    """Every curve point is a crossing along V at its Csh: ``critical_speeds`` of that gear
+    (the exact engine, its own mode label: ``crossing_mode``) finds it, and labels it as the
+    curve labels the point. The curve's ``mode`` lists its points' labels."""
+    table1, res = table1_plane
+    checked, seen = 0, set()
+    for c in res.curves:
+        assert len(c.modes) == len(c.x)
+        assert c.mode == " / ".join(dict.fromkeys(c.modes))
+        for k in np.linspace(0, len(c.x) - 1, 12).astype(int):
+            if not 1.0 < c.x[k] < 199.0:  # on the plane's V edges: not inside (vmin, vmax]
+                continue
+            crit = critical_speeds(table1.with_values(Csh=float(c.y[k])), vmin=0.0,
+                                   vmax=200.0)
+            near = min(crit.crossings, key=lambda x: abs(x.speed_m_s - c.x[k]))
+            assert near.speed_m_s == pytest.approx(c.x[k], rel=1e-6)
+            assert near.frequency_hz == pytest.approx(c.frequency[k], rel=1e-6)
+            assert c.modes[k] == near.mode
+            checked += 1
+            seen.add(near.mode)
+    assert checked >= 15 and {"torsion", "lateral bending"} <= seen
+
+
+def test_boundary_and_critical_label_the_csh0_crossing_alike(capsys, tmp_path, table1_plane):
+    """The report that started it: ``critical --set Csh=0`` said torsion, ``boundary``
+    lateral bending (the curve's middle). Now the curve's point there says torsion, in
+    the CSV, and the curve is named by both labels."""
+    import json
+
+    assert run(["critical", "--set", "Csh=0", "--vmax", "200", "--json"]) == 0
+    first = json.loads(capsys.readouterr().out)["crossings"][0]
+    out = tmp_path / "c.csv"
+    assert run(["boundary", "--grid", "V=0:200", "--grid", "Csh=0:300", "--no-lyapunov",
+                "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    with open(out) as fh:
+        rows = [r for r in csv.DictReader(fh) if float(r["Csh [N m s/rad]"]) == 0.0]
+    at = min(rows, key=lambda r: abs(float(r["V [m/s]"]) - first["speed_m_s"]))
+    assert float(at["V [m/s]"]) == pytest.approx(first["speed_m_s"], rel=1e-8)
+    assert at["mode [-]"] == first["mode"] == "torsion"
+    _table1, res = table1_plane
+    curve = res.curves[int(at["curve [-]"])]
+    assert curve.mode.startswith("torsion") and "lateral bending" in curve.mode
+    assert f"curve {at['curve [-]']}: hopf, {curve.mode}," in text

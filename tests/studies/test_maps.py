@@ -136,3 +136,41 @@ def test_curve_ends_on_the_plot_edge_are_exact_points_of_the_boundary():
                 assert b.speed[0, near] == pytest.approx(v, rel=1e-9)
                 checked += 1
     assert checked >= 2
+
+
+@pytest.mark.parametrize("axes, names", [
+    ({"V": (0.0, 200.0, 11)}, "V"),
+    ({"Csh": (0.0, 300.0, 5)}, "Csh"),
+    ({"V": (0.0, 200.0, 5), "Csh": (0.0, 300.0, 4), "Ks": (1e5, 3e5, 3)}, "V, Csh, Ks"),
+])
+def test_api_map_takes_exactly_two_axes_as_the_cli(axes, names, capsys, tmp_path):
+    """``stability_map_of`` (``sl.stability_map``, ``Gear.stability_map``) is ``shimmylab map``:
+    two axes. One axis is a sweep (or the eigenvalues along V) and three cannot be drawn;
+    both were computed, without curves and with a ``plot()`` that raised ValueError. Now
+    refused before any work, naming the argument, as the CLI refuses them."""
+    import shimmylab as sl
+    from shimmylab.cli import run
+
+    gear = sl.load()
+    spans = {k: sl.linspace(*v) for k, v in axes.items()}
+    speed = None if "V" in axes else 50.0
+    out = tmp_path / "m.nc"
+    for call in (lambda: sl.stability_map(gear, speed=speed, out=str(out), **spans),
+                 lambda: gear.stability_map(speed=speed, **spans)):
+        with pytest.raises(InputError, match=rf"^axes: a stability map needs exactly two axes "
+                                             rf"\(got {len(axes)}: {names}\)"):
+            call()
+    assert list(tmp_path.iterdir()) == []  # refused before any work
+    grid = [f"--grid={k}={a:g}:{b:g}:{n}" for k, (a, b, n) in axes.items()]
+    code = run(["map", *grid, *([] if speed is None else ["--speed", "50"]),
+                "--out", str(out)])
+    assert code == 2 and "exactly two axes" in capsys.readouterr().err
+
+
+def test_api_map_of_two_axes_is_drawn(table1):
+    import shimmylab as sl
+
+    res = sl.stability_map(table1, V=sl.linspace(0.0, 200.0, 11), Csh=sl.linspace(0, 300, 5))
+    assert dict(res.dataset.growth_rate.sizes) == {"V": 11, "Csh": 5}
+    assert res.boundary is not None and len(res.curves) == 2
+    assert res.plot().axes[0].get_xlabel().startswith("forward speed")

@@ -239,8 +239,9 @@ def _axis_unit(gear: Gear, name: str) -> str:
 def _write_curves(curves, axes: list[tuple[str, str]], path: str) -> None:
     """The boundary curves as CSV, one row per point: ``curve [-], ..., V [m/s], ...``.
 
-    ``axes``: (name, unit) of the x and y axes. With ``l1`` along a curve, its
-    ``l1 [-]`` and ``criticality [-]`` at each point (NaN and ``-`` where not
+    ``axes``: (name, unit) of the x and y axes. ``mode [-]`` is the point's own
+    (``BoundaryCurve.modes``: the rule of ``shimmylab critical``). With ``l1`` along a
+    curve, its ``l1 [-]`` and ``criticality [-]`` at each point (NaN and ``-`` where not
     computed), and ``inside_unstable [-]``: another mode already unstable there.
     """
     from shimmylab._io import write_table
@@ -251,9 +252,10 @@ def _write_curves(curves, axes: list[tuple[str, str]], path: str) -> None:
         for i, c in enumerate(curves):
             inside = (np.zeros(len(c.x), bool) if c.others_unstable is None
                       else np.asarray(c.others_unstable, bool))
-            for k, (x, y, f, crit) in enumerate(zip(c.x, c.y, c.frequency, c.criticality,
-                                                    strict=True)):
-                yield (i, c.kind, c.mode or "-", bool(c.closed), float(x), float(y), float(f),
+            for k, (x, y, f, crit, mode) in enumerate(zip(c.x, c.y, c.frequency,
+                                                          c.criticality, c.point_modes,
+                                                          strict=True)):
+                yield (i, c.kind, mode or "-", bool(c.closed), float(x), float(y), float(f),
                        float("nan") if c.l1 is None else float(c.l1[k]), crit or "-",
                        bool(inside[k]))
 
@@ -350,14 +352,11 @@ def boundary_cmd(source: SourceArg = None,
     if points:
         _write_codim_two(result, points)
     if plot:
-        from shimmylab.plots.studies import hopf_curves_figure
-
-        save_figure(hopf_curves_figure(result, gear=gear), plot)
+        save_figure(result.plot(), plot)  # HopfCurves names its gear
     if json_:
         from shimmylab.results import jsonable  # NaN (l1 not defined) -> null: valid JSON
 
-        print(json.dumps(jsonable({"model": gear.model.name, "source": gear.source,
-                                   **result.to_dict()}), allow_nan=False))
+        print(json.dumps(jsonable(result.to_dict()), allow_nan=False))
         return
     xu, yu = result.xunit, result.yunit
     print(f"{gear.source}: {len(result.curves)} curve(s) in {axes[0].name} {axes[0].start:g}-"
@@ -474,14 +473,16 @@ def study_cmd(source: SourceArg = None,
                     progress("writing files and figures", i, figures)
                 write_dataset(ds, str(stage / f"study-{axis.name}.nc"))
                 save_figure(study_figure(ds, axis), str(stage / f"study-{axis.name}.png"))
-            for i, (axis, ds, curves) in enumerate(result.maps, len(result.studies)):
+            for i, (axis, ds, traced) in enumerate(result.maps, len(result.studies)):
                 if progress is not None:
                     progress("writing files and figures", i, figures)
                 write_dataset(ds, str(stage / f"map-V-{axis.name}.nc"))
-                _write_curves(curves, [("V", "m/s"), (axis.name, axis.unit)],
+                _write_curves(traced.curves, [("V", "m/s"), (axis.name, axis.unit)],
                               str(stage / f"map-V-{axis.name}.csv"))
-                save_figure(map_figure(ds, curves, "V", axis.name, title=f"{gear.source}: "
-                                       f"least stable mode over speed and {axis.label}"),
+                # the HH/GH/ZH points marked as map --plot marks them
+                save_figure(map_figure(ds, traced.curves, "V", axis.name,
+                                       title=f"{gear.source}: least stable mode over speed "
+                                       f"and {axis.label}", points=traced.points),
                             str(stage / f"map-V-{axis.name}.png"))
             _write_summary(result.summary.rows, stage / "summary.csv")
             markdown = result.summary.to_markdown()

@@ -9,13 +9,13 @@ import numpy as np
 from matplotlib.colors import SymLogNorm
 from matplotlib.figure import Figure
 
-from shimmylab._io import base_attrs
 from shimmylab.linear.stability import critical_speeds
 from shimmylab.plots.common import panels, wrap_title
 from shimmylab.plots.stability import vgf_figure
 
 __all__ = ["study_figure", "map_figure", "sweep_figure", "map_result_figure", "limit_figure",
-           "margin_figure", "hopf_curves_figure", "draw_criticality", "growth_norm"]
+           "margin_figure", "hopf_curves_figure", "draw_criticality", "growth_norm",
+           "label_modes"]
 
 #: relative jump of the onset frequency between two study points taken as a change of
 #: the critical mode (the curves are broken there)
@@ -49,6 +49,32 @@ def curve_name(c: Any) -> str:
     lo, hi = float(f.min()), float(f.max())
     band = f"{lo:.3g} Hz" if f"{lo:.3g}" == f"{hi:.3g}" else f"{lo:.3g}-{hi:.3g} Hz"
     return f"{c.mode or c.kind}, {band}"
+
+
+def label_modes(a: Any, c: Any) -> None:
+    """Write on a drawn curve what its crossing mode is: each stretch of one label
+    (:attr:`~shimmylab.studies.boundary.BoundaryCurve.modes`, the rule of ``shimmylab
+    critical``) named at its middle, so a label that changes along the curve is shown where.
+
+    Parameters
+    ----------
+    a : matplotlib Axes
+        Where the curve is drawn.
+    c : BoundaryCurve
+        The curve.
+    """
+    modes = list(getattr(c, "point_modes", None) or [c.mode] * len(c.x))
+    lo, hi = a.get_xlim()
+    start = 0
+    for k in range(1, len(modes) + 1):
+        if k == len(modes) or modes[k] != modes[start]:
+            mid = (start + k - 1) // 2
+            # in the right half the text runs leftwards, never past the plot's edge
+            right = (c.x[mid] - lo) > 0.5 * (hi - lo)
+            a.annotate(modes[start] or c.kind, (c.x[mid], c.y[mid]), fontsize=7,
+                       xytext=(-3 if right else 3, 3), textcoords="offset points",
+                       ha="right" if right else "left")
+            start = k
 
 
 def _runs(flag: np.ndarray) -> list[tuple[int, int]]:
@@ -393,9 +419,7 @@ def map_figure(ds: Any, curves: Any, xname: str, yname: str, *, title: str = "",
         colour = colours.setdefault(name, BOUNDARY_COLOURS[len(colours) % len(BOUNDARY_COLOURS)])
         a.plot(c.x, c.y, "-" if c.kind == "hopf" else "--", color=colour, lw=1.6,
                label=None if name in seen else name)
-        mid = len(c.x) // 2
-        a.annotate(c.mode or c.kind, (c.x[mid], c.y[mid]), fontsize=7, xytext=(3, 3),
-                   textcoords="offset points")
+        label_modes(a, c)
         seen.add(name)
     draw_criticality(a, curves, points)
     if curves or handles:
@@ -427,14 +451,15 @@ def _gear_head(attrs: Any) -> str:
     return f"{attrs.get('source', '')} ({model})"
 
 
-def hopf_curves_figure(result: Any, *, ax: Any = None, title: str = "",
-                       gear: Any = None) -> Figure:
+def hopf_curves_figure(result: Any, *, ax: Any = None, title: str = "") -> Figure:
     """Hopf (and divergence) curves in a plane, their subcritical parts and codim-2 points.
 
     Each curve in its own colour, named by its index and mode (solid: Hopf,
-    dashed: divergence); red dashes over a Hopf curve where the onset is subcritical
-    (``l1 > 0``: hysteresis, shimmy that can start below the critical speed);
-    HH, GH and ZH points marked and labelled.
+    dashed: divergence), each stretch of one crossing-mode label written on it
+    (:func:`label_modes`); red dashes over a Hopf curve where the onset is
+    subcritical (``l1 > 0``: hysteresis, shimmy that can start below the
+    critical speed); HH, GH and ZH points marked and labelled. This is
+    :meth:`HopfCurves.plot() <shimmylab.studies.boundary.HopfCurves>`.
 
     Parameters
     ----------
@@ -443,11 +468,8 @@ def hopf_curves_figure(result: Any, *, ax: Any = None, title: str = "",
     ax : matplotlib Axes or Figure, optional
         Where to draw; a new Figure if None.
     title : str
-        First title line (default: the gear, as the map's title names it, and what
-        is drawn).
-    gear : Gear, optional
-        The gear the curves are of: its source, model and options head the title
-        (as in :func:`map_figure`); without it, the title names no gear.
+        First title line (default: the gear the curves are of, ``source (model,
+        options)`` as the map's title names it, and what is drawn).
 
     Returns
     -------
@@ -460,6 +482,7 @@ def hopf_curves_figure(result: Any, *, ax: Any = None, title: str = "",
                                         else ", supercritical")
         a.plot(c.x, c.y, "-" if c.kind == "hopf" else "--", color=colour, lw=1.6,
                label=f"curve {i}: {curve_name(c)} ({c.kind}{crit})")
+        label_modes(a, c)
     draw_criticality(a, result.curves, result.points)
     if result.curves:
         a.legend(fontsize=7, loc="best")
@@ -467,7 +490,9 @@ def hopf_curves_figure(result: Any, *, ax: Any = None, title: str = "",
     a.set_ylabel(f"{result.yname} [{result.yunit}]")
     a.grid(alpha=0.3)
     fixed = f" at V = {result.speed:g} m/s" if result.speed is not None else ""
-    head = title or (_gear_head(base_attrs(gear)) if gear is not None else "")
+    gear = {"source": result.source, "model": result.model,
+            **{f"option_{k}": v for k, v in result.options.items()}}
+    head = title or (_gear_head(gear) if result.source or result.model else "")
     a.set_title(wrap_title(f"{head + ': ' if head else ''}Hopf curves{fixed} (the stability "
                            "boundary in the plane), criticality of the onset and "
                            "codimension-two points", 110), fontsize=8)

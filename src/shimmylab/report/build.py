@@ -382,13 +382,14 @@ def build_report(gear: Gear, *, required: float | None = None, uncertainty: str 
             commands["study"] + f"  # study/study-{axis.name}.png",
             _png(study_figure(ds, axis))))
     maps = []
-    for axis, ds, curves in study.maps:
+    for axis, ds, traced in study.maps:
+        curves = traced.curves
         figures.append(EmbeddedFigure(
             f"map-{axis.name}", f"Stability map: speed and {axis.label}",
             "Growth rate of the least stable mode; lines: the stability boundary by "
             "continuation.", commands["study"] + f"  # study/map-V-{axis.name}.png",
             _png(map_figure(ds, curves, "V", axis.name, title=f"{g.source}: least stable mode "
-                            f"over speed and {axis.label}"))))
+                            f"over speed and {axis.label}", points=traced.points))))
         growth = ds.growth_rate.values
         known = np.isfinite(growth)  # unresolved points are NaN: neither stable nor not
         maps.append(MapSummary(axis.name, axis.label, axis.unit, axis.start, axis.stop,

@@ -37,10 +37,12 @@ from shimmylab.linear.eigen import mode_shapes
 from shimmylab.linear.stability import MAX_SPEED, check_speed_range, critical_speeds_batch
 from shimmylab.models import Gear
 from shimmylab.models.base import PolyMatrix
+from shimmylab.results import Result
 from shimmylab.studies.maps import SPEED, Mapper, _split_axes
 from shimmylab.studies.sweeps import GridAxis
 
-__all__ = ["BoundaryCurve", "CodimTwoPoint", "HopfCurves", "boundary_curves", "hopf_curves"]
+__all__ = ["BoundaryCurve", "CodimTwoPoint", "HopfCurves", "boundary_curves", "curve_mode",
+           "hopf_curves"]
 
 
 # ----------------------------------------------------------------- results
@@ -58,8 +60,18 @@ class BoundaryCurve:
     closed : bool
         The continuation returned to its start (a closed loop).
     mode : str
-        What the crossing mode is at the middle of the curve ("torsion",
-        "lateral bending", ...: :func:`shimmylab.linear.eigen.mode_shapes`).
+        What the crossing mode is along the curve: the labels of :attr:`modes`,
+        each once, in their order along the curve, joined by ``" / "``
+        (``"torsion / lateral bending"`` for a curve whose crossing mode is
+        torsion-dominated at one end and lateral bending at the other).
+    modes : list of str
+        Per point, what the crossing mode is there ("torsion", "lateral
+        bending", ...), by the rule of ``shimmylab critical``
+        (:func:`shimmylab.linear.stability.crossing_mode`): the degree of
+        freedom with the largest energy share in the shape of the eigenvalue
+        ``i |Im lambda|`` on the axis (:func:`shimmylab.linear.eigen.mode_shapes`)
+        of the gear at that point. A crossing the curve passes through gets the
+        label ``critical`` gives it.
     l1 : ndarray or None
         First Lyapunov coefficient at each point [-] (the normalisation of
         :func:`shimmylab.linear.hopf.lyapunov_coefficient`; only its sign is
@@ -80,6 +92,7 @@ class BoundaryCurve:
     mode: str = ""
     l1: np.ndarray | None = None
     others_unstable: np.ndarray | None = None
+    modes: list[str] = field(default_factory=list)
 
     @property
     def subcritical(self) -> np.ndarray:
@@ -97,6 +110,12 @@ class BoundaryCurve:
         return self.subcritical & ~inside
 
     @property
+    def point_modes(self) -> list[str]:
+        """Per point, what the crossing mode is: :attr:`modes`, or :attr:`mode` at every
+        point of a curve made without them."""
+        return list(self.modes) if len(self.modes) == len(self.x) else [self.mode] * len(self.x)
+
+    @property
     def criticality(self) -> list[str]:
         """Per point: "supercritical", "subcritical" or "" (l1 unknown)."""
         if self.l1 is None:
@@ -108,7 +127,7 @@ class BoundaryCurve:
         """JSON-ready dict (arrays as lists)."""
         return {"x": self.x.tolist(), "y": self.y.tolist(),
                 "frequency_hz": self.frequency.tolist(), "kind": self.kind,
-                "closed": bool(self.closed), "mode": self.mode,
+                "closed": bool(self.closed), "mode": self.mode, "modes": list(self.modes),
                 "l1": None if self.l1 is None else self.l1.tolist(),
                 "others_unstable": None if self.others_unstable is None
                 else np.asarray(self.others_unstable, bool).tolist()}
@@ -153,8 +172,11 @@ class CodimTwoPoint:
 
 
 @dataclass
-class HopfCurves:
+class HopfCurves(Result):
     """Hopf (and divergence) curves in a plane with their codimension-two points.
+
+    :meth:`plot` draws them (:func:`shimmylab.plots.studies.hopf_curves_figure`,
+    the gear named in the title from ``source``, ``model`` and ``options``).
 
     Attributes
     ----------
@@ -172,6 +194,10 @@ class HopfCurves:
         Values of the parameter whose seed line the exact engine could not
         resolve in double precision (conditioning): no curve starts there, so
         a curve may be missing; empty when every line was resolved.
+    source, model : str
+        The gear the curves are of: its source (preset name or file) and model.
+    options : dict of str
+        Its model options.
     """
 
     curves: list[BoundaryCurve]
@@ -182,10 +208,15 @@ class HopfCurves:
     yunit: str = ""
     speed: float | None = None
     unresolved_lines: list[float] = field(default_factory=list)
+    source: str = ""
+    model: str = ""
+    options: dict[str, str] = field(default_factory=dict)
+    _figure = "shimmylab.plots.studies:hopf_curves_figure"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict."""
-        return {"xname": self.xname, "yname": self.yname, "xunit": self.xunit,
+        return {"model": self.model, "source": self.source, "options": dict(self.options),
+                "xname": self.xname, "yname": self.yname, "xunit": self.xunit,
                 "yunit": self.yunit, "speed": self.speed,
                 "unresolved_lines": list(self.unresolved_lines),
                 "curves": [c.to_dict() for c in self.curves],
@@ -194,14 +225,16 @@ class HopfCurves:
     def to_pandas(self) -> Any:
         """The curves' points, one row each: curve, kind, mode, x, y, frequency, l1, criticality.
 
-        Column names carry the units (``V [m/s]``, ``frequency [Hz]``, ``l1 [-]``).
+        ``mode`` is the point's own (:attr:`BoundaryCurve.modes`). Column names carry
+        the units (``V [m/s]``, ``frequency [Hz]``, ``l1 [-]``).
         """
         import pandas as pd
 
-        rows = [(i, c.kind, c.mode, x, y, f, np.nan if c.l1 is None else c.l1[k], crit)
+        rows = [(i, c.kind, mode, x, y, f, np.nan if c.l1 is None else c.l1[k], crit)
                 for i, c in enumerate(self.curves)
-                for k, (x, y, f, crit) in enumerate(zip(c.x, c.y, c.frequency, c.criticality,
-                                                        strict=True))]
+                for k, (x, y, f, crit, mode) in enumerate(zip(c.x, c.y, c.frequency,
+                                                              c.criticality, c.point_modes,
+                                                              strict=True))]
         return pd.DataFrame(rows, columns=["curve", "kind", "mode",
                                            f"{self.xname} [{self.xunit}]",
                                            f"{self.yname} [{self.yunit}]", "frequency [Hz]",
@@ -762,13 +795,36 @@ def _make_curve(plane: _Plane, raw: _Raw, l1: np.ndarray | None = None) -> Bound
     others = np.array([bool(np.any(_others(row, lam, hopf).real > OTHERS_UNSTABLE
                                        * max(1.0, float(np.abs(row).max()))))
                        for row, lam in zip(raw.eigs, raw.lams, strict=True)])
-    mid = len(raw.pts) // 2
-    here, v = plane.gear_at(raw.pts[mid])
-    a = here.model.linear_coefficients(here.values(), here.options)(np.array([v]))[0]
-    mode = mode_shapes(here, a, np.array([raw.lams[mid]])).labels[0]
-    return BoundaryCurve(x=z[:, 0], y=z[:, 1], frequency=np.abs(raw.lams.imag) / (2 * np.pi),
+    frequency = np.abs(raw.lams.imag) / (2 * np.pi)
+    modes = _point_modes(plane, raw.pts, frequency)
+    return BoundaryCurve(x=z[:, 0], y=z[:, 1], frequency=frequency,
                          kind="hopf" if hopf else "divergence", closed=raw.closed,
-                         mode=mode, l1=l1, others_unstable=others)
+                         mode=curve_mode(modes), l1=l1, others_unstable=others, modes=modes)
+
+
+def _point_modes(plane: _Plane, us: np.ndarray, frequency: np.ndarray) -> list[str]:
+    """What the crossing mode is at each scaled point: the rule of
+    :func:`shimmylab.linear.stability.crossing_mode` (the shape of ``2 pi i f`` in A(V) of
+    the gear there, its dominant energy share), A at every point in one batch."""
+    a = plane.matrices(us)
+    return [mode_shapes(plane.gear_at(u)[0], a[k], np.array([2j * np.pi * f])).labels[0]
+            for k, (u, f) in enumerate(zip(us, frequency, strict=True))]
+
+
+def curve_mode(modes: list[str]) -> str:
+    """A curve's :attr:`BoundaryCurve.mode`: its points' labels, each once, in order, joined
+    by ``" / "``.
+
+    Parameters
+    ----------
+    modes : list of str
+        The labels of the curve's points, in order along it.
+
+    Returns
+    -------
+    str
+    """
+    return " / ".join(dict.fromkeys(m for m in modes if m))
 
 
 def boundary_curves(gear: Gear, xaxis: GridAxis, yaxis: GridAxis, *,
@@ -1083,4 +1139,5 @@ def hopf_curves(gear: Gear, xaxis: GridAxis, yaxis: GridAxis, *, speed: float | 
              for a in (xaxis, yaxis)]
     return HopfCurves(curves=curves, points=[points[j] for j in order], xname=xaxis.name,
                       yname=yaxis.name, xunit=units[0], yunit=units[1], speed=speed,
-                      unresolved_lines=plane.unresolved_lines)
+                      unresolved_lines=plane.unresolved_lines, source=gear.source,
+                      model=gear.model.name, options=dict(gear.options))

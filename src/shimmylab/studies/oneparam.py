@@ -34,7 +34,7 @@ from shimmylab.linear.stability import critical_speeds_batch, speed_range
 from shimmylab.models import Gear
 from shimmylab.models.base import AxisSpec
 from shimmylab.results import Result
-from shimmylab.studies.boundary import hopf_curves
+from shimmylab.studies.boundary import HopfCurves, hopf_curves
 from shimmylab.studies.maps import SPEED, stability_map
 from shimmylab.studies.sweeps import (
     CRITICAL_ATTRS,
@@ -578,14 +578,15 @@ class StudyResult(Result):
         Critical speed and frequency along each axis (:func:`one_parameter`).
     summary : StudySummary
         The summary table.
-    maps : list of (StudyAxis, xarray.Dataset, list of BoundaryCurve)
-        (V, axis) stability maps and their boundaries (empty if not asked for).
+    maps : list of (StudyAxis, xarray.Dataset, HopfCurves)
+        (V, axis) stability maps and their boundaries: the curves and their HH,
+        GH and ZH points (empty if not asked for).
     """
 
     axes: list[StudyAxis]
     studies: list[xr.Dataset]
     summary: StudySummary
-    maps: list[tuple[StudyAxis, xr.Dataset, list[Any]]]
+    maps: list[tuple[StudyAxis, xr.Dataset, HopfCurves]]
 
     def to_dict(self) -> dict[str, Any]:
         """The summary as a JSON-ready dict (the datasets: :meth:`to_xarray` of each)."""
@@ -662,8 +663,9 @@ def study_maps(gear: Gear, axes: Sequence[StudyAxis], *, vmin: float, vmax: floa
     Returns
     -------
     list of tuple
-        ``(axis, dataset, curves)`` per axis: the :class:`StudyAxis`, its
-        :func:`stability_map` and its list of :class:`BoundaryCurve`.
+        ``(axis, dataset, boundary)`` per axis: the :class:`StudyAxis`, its
+        :func:`stability_map` and its :class:`HopfCurves` (the curves, each
+        with l1 and criticality, and their HH, GH and ZH points).
     """
     out = []
     for i, axis in enumerate(axes):
@@ -672,10 +674,11 @@ def study_maps(gear: Gear, axes: Sequence[StudyAxis], *, vmin: float, vmax: floa
         grid = GridAxis(axis.name, axis.start, axis.stop, axis.count)
         mapper = axis.mapper(gear)
         ds = stability_map(gear, [v, grid], mapper=mapper, runner=runner)
-        # the curves with l1 and criticality, as every other map's (hopf_curves)
-        curves = hopf_curves(gear, v, grid, grid=ds, mapper=mapper).curves
+        # the curves with l1 and criticality and their HH/GH/ZH points, as every other
+        # map's (hopf_curves)
+        boundary = hopf_curves(gear, v, grid, grid=ds, mapper=mapper)
         ds[axis.name].attrs.update(units=axis.unit, long_name=axis.label)
         ds.attrs.update(axis_note=axis.note, **rule_attrs(gear))
-        out.append((axis, ds, curves))
+        out.append((axis, ds, boundary))
     report(progress, "stability maps", len(axes), len(axes))
     return out
