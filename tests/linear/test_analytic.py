@@ -205,3 +205,112 @@ def test_rational_coefficients_round_only_transcendental_numbers():
     assert c.is_Rational and abs(c - sp.cos(sp.Rational(1, 4))).evalf(80) < sp.Float("1e-58")
     with pytest.raises(NotImplementedError, match="depends on y"):
         _rational(x + y, {x: sp.Integer(1)})
+
+
+def _mpmath_hopf_speed(gear, guess: float, frequency_hz: float, dps: int = 50) -> tuple:
+    """A Hopf crossing from the linearised matrix alone, in ``dps``-digit mpmath.
+
+    Independent of both the Routh-Hurwitz route and the engine: the model's symbolic
+    E and J(V) at the gear's quantities, the equilibrium solved again in mpmath from the
+    nonlinear F, the eigenvalues of E^-1 J(V) by mpmath.eig, and the speed where the real
+    part of the pair nearest ``frequency_hz`` vanishes by mpmath.findroot. Returns
+    (speed [m/s], frequency [Hz]) as mpf.
+    """
+    import mpmath
+
+    system = gear.model.system(gear.options)
+    q = gear.model.quantities(gear.values())
+    with mpmath.workdps(dps + 10):
+        subs = {s: sp.Float(float(q[s.name]), dps + 10) for s in system.quantities}
+        eq = {}
+        if system.equilibrium:
+            states = {s.name: s for s in system.states}
+            unknown = [states[name] for name in system.equilibrium]
+            rest = {s: sp.Integer(0) for s in system.states if s not in unknown}
+            force = [sp.sympify(f).xreplace(subs).xreplace(rest).xreplace(
+                {system.speed: sp.Integer(1)}) for f in system.autonomous]
+            force = [f for f in force if f.free_symbols]
+            f = sp.lambdify(unknown, force, "mpmath")
+            x = gear.model.equilibrium(gear.values(), gear.options)[0]
+            start = [mpmath.mpf(float(x[gear.model.state_names.index(n)]))
+                     for n in system.equilibrium]
+            if len(start) == 1:
+                roots = [mpmath.findroot(lambda u: f(u)[0], start[0])]
+            else:
+                roots = list(mpmath.findroot(lambda *u: f(*u), start))
+            eq = {s: sp.Float(r, dps + 10) for s, r in zip(system.equilibrium_symbols, roots,
+                                                           strict=True)}
+        jac = sp.lambdify([system.speed], system.jacobian.xreplace(subs).xreplace(eq), "mpmath")
+        mass_inv = mpmath.inverse(mpmath.matrix(system.mass.xreplace(subs).tolist()))
+        target = 2 * mpmath.pi * frequency_hz
+
+        def pair(v):
+            eigs = mpmath.eig(mass_inv * mpmath.matrix(jac(v)), left=False, right=False)
+            return min(eigs, key=lambda z: abs(abs(z.imag) - target))
+
+        speed = mpmath.findroot(lambda v: pair(v).real, mpmath.mpf(guess),
+                                tol=mpmath.mpf(10) ** (-dps))
+        return speed, abs(pair(speed).imag) / (2 * mpmath.pi)
+
+
+@pytest.mark.parametrize("vmin, vmax", [(0.0, 1.0), (1e-4, 1e-3), (0.0, 1e-3), (1e-6, 1e-2)])
+def test_thota7_crossing_at_6e_4_m_s_agrees_with_50_digit_eigenvalues(vmin, vmax):
+    """thota-7dof's lateral-bending crossing at 6.17e-4 m/s, below every default range.
+
+    On (0, 1] m/s the engine once reported 6.16532e-4 m/s, 1.4e-4 low: a root of the
+    bialternate determinant at 1.2e-9 m/s (no eigenvalue on the axis) took one Newton step
+    to within _ACCEPT_TOL of the axis (slope 1.35 1/m at 74 rad/s), and the deduplication
+    kept it instead of the converged one. Both the exact route and the engine must give the
+    50-digit mpmath eigenvalue crossing.
+    """
+    gear = load_source("thota-7dof")
+    exact = exact_crossings(gear, vmin=vmin, vmax=vmax)
+    assert [c.kind for c in exact] == ["hopf"]
+    speed, freq = _mpmath_hopf_speed(gear, exact[0].speed_m_s, exact[0].frequency_hz)
+    assert exact[0].speed_m_s == pytest.approx(float(speed), rel=1e-14)
+    assert exact[0].frequency_hz == pytest.approx(float(freq), rel=1e-14)
+    for method, rtol in (("bialternate", 1e-9), ("hurwitz", 1e-9),
+                         # the general route: Brent's xtol of 1e-10 m/s, 1.6e-7 of this speed
+                         ("general", 1e-10 / float(speed))):
+        result = critical_speeds(gear, vmin=vmin, vmax=vmax, method=method)
+        low = [c for c in result.crossings if c.speed_m_s < 2e-3]
+        assert len(low) == 1, method
+        assert low[0].speed_m_s == pytest.approx(float(speed), rel=rtol), method
+        assert low[0].frequency_hz == pytest.approx(float(freq), rel=1e-9), method
+    # the numbers docs/stability.md states
+    from pathlib import Path
+
+    doc = " ".join((Path(__file__).resolve().parents[2] / "docs" / "stability.md")
+                   .read_text().split())
+    assert (f"crossing at {float(speed):.12e} m/s ({float(freq):.10f} Hz)".replace("e-04", "e-4")
+            in doc)
+
+
+def test_formula_report_is_what_the_cli_prints(capsys):
+    """One route: ``shimmylab formula`` prints formula_report's rendering, which holds the
+    library's equilibrium values, polynomials and crossings."""
+    from shimmylab.cli import run
+    from shimmylab.linear.analytic import equilibrium_values, formula_report
+
+    gear = load_source("thota-7dof")
+    report = formula_report(gear, vmin=1e-4, vmax=1e-3)
+    assert run(["formula", "thota-7dof", "--vmin", "1e-4", "--vmax", "1e-3"]) == 0
+    out = capsys.readouterr().out
+    assert out == report.render()
+    assert report.crossings == exact_crossings(gear, vmin=1e-4, vmax=1e-3)
+    assert report.polynomials == hurwitz_speed_polynomial(gear)
+    x = gear.model.equilibrium(gear.values(), gear.options)[0]
+    beta = x[gear.model.state_names.index("beta")]
+    assert report.equilibrium == equilibrium_values(gear) == {"beta_eq": beta}
+    assert f"beta_eq = {beta:.17g} (equilibrium)" in out
+    assert report.speed_range_m_s == (1e-4, 1e-3) and report.not_evaluated == ""
+    assert report.to_dict()["crossings"][0]["kind"] == "hopf"
+    # LaTeX: the conditions only, the range still checked (named as the library's argument)
+    latex = formula_report(gear, latex=True)
+    assert latex.render() == formula_text(gear.model, gear.options, latex=True)
+    assert latex.polynomials is None and latex.crossings == [] and latex.equilibrium == {}
+    from shimmylab.errors import InputError
+
+    with pytest.raises(InputError, match=r"^vmin/vmax: "):
+        formula_report(gear, vmin=5.0, vmax=1.0, latex=True)
+    assert equilibrium_values(load_source("somieski1997")) == {}

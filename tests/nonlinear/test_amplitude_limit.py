@@ -21,6 +21,11 @@ import pytest
 from shimmylab import load_source
 from shimmylab.cli import run
 from shimmylab.errors import InputError
+from shimmylab.nonlinear.collocation import (
+    AMPLITUDE_OVERSHOOT,
+    check_amplitudes,
+    continue_collocation,
+)
 from shimmylab.nonlinear.orbits import bifurcation, continue_orbits
 
 AUTO = Path(__file__).resolve().parents[1] / "data" / "auto"
@@ -87,7 +92,10 @@ def test_a_limit_reached_stops_the_branch_within_a_tenth_of_it(method):
                         speed_range=(9.0, 57.0), method=method)
     assert b.end == "amplitude cap"
     assert b.speed[0] == pytest.approx(hopf[1], rel=1e-6)
-    assert 0.05 < b.amplitude[-1] <= 0.05 * 1.15 and np.all(b.amplitude[:-1] <= 0.05)
+    # the step is cut at AMPLITUDE_OVERSHOOT of the limit, predicted from the amplitude's rate
+    # (a secant or tangent: a little more may come out)
+    assert 0.05 < b.amplitude[-1] <= 0.05 * (AMPLITUDE_OVERSHOOT + 0.05)
+    assert np.all(b.amplitude[:-1] <= 0.05)
     if method == "collocation":
         assert_on_auto_branch(b.speed, b.amplitude, b.period, least=5)
         full = continue_orbits(gear5(), hopf[1], amplitude_max=3.0, steps=steps,
@@ -110,6 +118,8 @@ def test_an_amplitude_limit_beyond_half_a_turn_is_refused(value):
         bifurcation(gear5(), start=9.0, stop=57.0, amplitude_max=value)
     with pytest.raises(InputError, match=r"^amplitude_max: "):
         continue_orbits(gear5(), 9.708345009, amplitude_max=value, method="shooting")
+    with pytest.raises(InputError, match=r"^amplitude_max: "):
+        continue_collocation(gear5(), 9.708345009, amplitude_max=value)
 
 
 def test_an_amplitude_limit_at_the_first_orbit_is_refused():
@@ -127,6 +137,20 @@ def test_cli_refuses_amplitude_max_above_pi(capsys):
     assert code == 2 and out == ""
     assert err.startswith("error: --amplitude-max: 1000 rad is more than pi")
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "inf", "3.2", "1e-5"])
+def test_cli_amplitude_max_refusal_is_the_library_s(capsys, value):
+    """One check (check_amplitudes, called by every library entry point): the CLI prints
+    the library's message, its argument name shown as the flag (cli.app.as_flags)."""
+    with pytest.raises(InputError) as refused:
+        check_amplitudes(gear5(), float(value))
+    code = run(["bifurcation", "thota-5dof", "--json", "--quiet", "--amplitude-max", value])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == ""
+    message = str(refused.value)
+    assert message.startswith("amplitude_max: ")
+    assert err == f"error: --amplitude-max: {message.removeprefix('amplitude_max: ')}\n"
 
 
 def test_cli_large_amplitude_max_gives_the_default_branch(capsys):
@@ -152,3 +176,4 @@ def test_simulation_md_states_the_step_constants():
     assert f"`AMPLITUDE_SCALE = {collocation.AMPLITUDE_SCALE:g}` rad" in text
     assert f"`AMPLITUDE_MIN = {collocation.AMPLITUDE_MIN:.0e}`".replace("e-05", "e-5") in text
     assert "above pi (half a turn) is refused" in text
+    assert f"`AMPLITUDE_OVERSHOOT = {collocation.AMPLITUDE_OVERSHOOT:g}`" in text

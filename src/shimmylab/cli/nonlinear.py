@@ -154,7 +154,8 @@ def bifurcation(source: SourceArg = None,
     if out:
         check_output_path(out)
     check_plot_path(plot)
-    check_number("--amplitude-max", amplitude_max, minimum=0.0, what="amplitude")
+    # --amplitude-max: the library's check_amplitudes (its limit of pi needs the gear), named
+    # as the flag by cli.app.as_flags
     check_number("--speed", speed, minimum=0.0, what="speed")
     from shimmylab.linear.stability import MAX_SPEED
 

@@ -243,11 +243,6 @@ def params_check(file: Annotated[str, typer.Argument(
         print(f"not used by the equations: {', '.join(unused)}")
 
 
-def _coef(c: float) -> str:
-    """A coefficient in ``%.6e``, or a word where it overflows double precision."""
-    return f"{c:.6e}" if np.isfinite(c) else "beyond double precision"
-
-
 @app.command()
 def formula(source: SourceArg = None, tire: TireOpt = None, option: OptionOpt = None,
             set_: SetOpt = None,
@@ -261,44 +256,11 @@ def formula(source: SourceArg = None, tire: TireOpt = None, option: OptionOpt = 
     transcendental number of the parameters, such as the cosine of a rake angle,
     is rounded to 60 digits first).
     """
-    from shimmylab.linear.analytic import exact_crossings, formula_text, hurwitz_speed_polynomial
-    from shimmylab.linear.stability import speed_range
+    from shimmylab.linear.analytic import formula_report
 
     gear = _gear(source, set_, tire, option)
-    vmin, vmax = speed_range(gear, vmin, vmax, names=("--vmin", "--vmax"))
-    text = formula_text(gear.model, gear.options, latex=latex)
-    if latex:
-        print(text, end="")
-        return
-    # everything is computed before anything is printed
-    lines = [f"\nEvaluated for {gear.source} (SI units, V in m/s):"]
-    system = gear.model.system(gear.options)
-    if system.equilibrium:
-        x = gear.model.equilibrium(gear.values(), gear.options)[0]
-        lines += [f"  {s} = {x[gear.model.state_names.index(name)]:.17g} (equilibrium)"
-                  for s, name in zip(system.equilibrium_symbols, system.equilibrium,
-                                     strict=True)]
-    try:
-        hp = hurwitz_speed_polynomial(gear)
-        roots = exact_crossings(gear, vmin=vmin, vmax=vmax)
-    except NotImplementedError as exc:
-        # the symbolic conditions above are right; only their evaluation is not possible
-        print(text, end="")
-        print(f"\nnot evaluated for {gear.source}: {exc}")
-        return
-    hcoef, acoef = hp.determinant, hp.constant_term
-    n = len(gear.model.state_names)
-    lines.append(f"  H_{n - 1}(V) = " +
-                 " + ".join(f"({_coef(c)})*V^{j}" for j, c in enumerate(hcoef)))
-    lines.append(f"  a{n}(V) = " + " + ".join(f"({_coef(c)})*V^{j}" for j, c in enumerate(acoef)))
-    if not all(np.isfinite(c) for c in [*hcoef, *acoef]):
-        lines.append("  (coefficients beyond double precision are printed as such; the crossings "
-                     "below are rational arithmetic)")
-    if not roots:
-        lines.append(f"  no crossing in ({vmin:g}, {vmax:g}] m/s")
-    lines += [f"  {r.kind} crossing at V = {r.speed_m_s:.10g} m/s, f = {r.frequency_hz:.10g} Hz"
-              for r in roots]
-    print(text, end="")
-    print("\n".join(lines))
+    # everything is computed before anything is printed; the library's vmin/vmax errors
+    # are shown as --vmin/--vmax
+    print(formula_report(gear, vmin=vmin, vmax=vmax, latex=latex).render(), end="")
 
 

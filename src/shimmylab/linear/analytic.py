@@ -31,13 +31,16 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from functools import cache, lru_cache
 
+import numpy as np
 import sympy as sp
 
+from shimmylab.linear.stability import speed_range
 from shimmylab.models import Gear, Model
 from shimmylab.results import Result
 
 __all__ = ["RouthHurwitz", "routh_hurwitz", "ExactCrossing", "exact_crossings",
-           "HurwitzPolynomials", "hurwitz_speed_polynomial", "formula_text"]
+           "HurwitzPolynomials", "hurwitz_speed_polynomial", "formula_text",
+           "equilibrium_values", "FormulaReport", "formula_report"]
 
 
 @cache
@@ -132,17 +135,42 @@ def _routh_hurwitz(model: Model, items: tuple[tuple[str, str], ...]) -> RouthHur
 _DIGITS = 60
 
 
+def equilibrium_values(gear: Gear) -> dict[str, float]:
+    """The equilibrium values the model's coefficients depend on, by symbol name.
+
+    Parameters
+    ----------
+    gear : Gear
+        The gear.
+
+    Returns
+    -------
+    dict of str to float
+        ``"<state>_eq"`` -> the equilibrium value of that state (in the state's
+        unit: ``beta_eq`` [rad] of ``thota-7dof``), Newton's double
+        (:meth:`Model.equilibrium`); empty for a model whose equilibrium is zero.
+
+    Raises
+    ------
+    InputError
+        If Newton's method finds no equilibrium.
+    """
+    system = gear.model.system(gear.options)
+    if not system.equilibrium:
+        return {}
+    x = gear.model.equilibrium(gear.values(), gear.options)[0]
+    names = [s.name for s in system.states]
+    return {s.name: float(x[names.index(name)])
+            for s, name in zip(system.equilibrium_symbols, system.equilibrium, strict=True)}
+
+
 def _exact_values(gear: Gear) -> dict[sp.Symbol, sp.Rational]:
     """Quantities and equilibrium values of a gear as exact rationals of their doubles."""
     system = gear.model.system(gear.options)
     q = gear.model.quantities(gear.values())
     out = {s: sp.Rational(float(q[s.name])) for s in system.quantities}
-    if system.equilibrium:
-        x = gear.model.equilibrium(gear.values(), gear.options)[0]
-        names = [s.name for s in system.states]
-        out.update({s: sp.Rational(float(x[names.index(name)]))
-                    for s, name in zip(system.equilibrium_symbols, system.equilibrium,
-                                       strict=True)})
+    eq = equilibrium_values(gear)
+    out.update({s: sp.Rational(eq[s.name]) for s in system.equilibrium_symbols})
     return out
 
 
@@ -361,3 +389,122 @@ def formula_text(model: Model, options: dict[str, str], *, latex: bool = False) 
                  " frequency f = omega/(2 pi) [Hz])")
     lines.append(f"Static divergence: real roots V of a{n}(V) = 0.")
     return "\n".join(lines) + "\n"
+
+
+def _coef(c: float) -> str:
+    """A coefficient in ``%.6e``, or a word where it overflows double precision."""
+    return f"{c:.6e}" if np.isfinite(c) else "beyond double precision"
+
+
+@dataclass(frozen=True)
+class FormulaReport(Result):
+    """The Routh-Hurwitz conditions of a gear's model and their evaluation for the gear.
+
+    What ``shimmylab formula`` prints (:meth:`render`).
+
+    Attributes
+    ----------
+    model : str
+        Model name.
+    source : str
+        The gear's source (preset name or file).
+    speed_range_m_s : tuple of float
+        ``(vmin, vmax)`` [m/s] in which crossings were sought.
+    text : str
+        The symbolic conditions (:func:`formula_text`; LaTeX if ``latex``).
+    latex : bool
+        The conditions as LaTeX, without evaluation.
+    order : int
+        Degree n of the characteristic polynomial.
+    equilibrium : dict of str to float
+        :func:`equilibrium_values` (state units; empty with ``latex``).
+    polynomials : HurwitzPolynomials or None
+        :func:`hurwitz_speed_polynomial` (None if not evaluated).
+    crossings : list of ExactCrossing
+        :func:`exact_crossings` in ``speed_range_m_s``.
+    not_evaluated : str
+        Why the conditions could not be evaluated for the gear ("" if they were,
+        or if ``latex``).
+    """
+
+    model: str
+    source: str
+    speed_range_m_s: tuple[float, float]
+    text: str
+    latex: bool
+    order: int
+    equilibrium: dict[str, float]
+    polynomials: HurwitzPolynomials | None
+    crossings: list[ExactCrossing]
+    not_evaluated: str
+
+    def render(self) -> str:
+        """The report as ``shimmylab formula`` prints it (ends with a newline)."""
+        if self.latex:
+            return self.text
+        if self.not_evaluated:
+            return f"{self.text}\nnot evaluated for {self.source}: {self.not_evaluated}\n"
+        assert self.polynomials is not None
+        n = self.order
+        vmin, vmax = self.speed_range_m_s
+        hcoef, acoef = self.polynomials.determinant, self.polynomials.constant_term
+        lines = [f"\nEvaluated for {self.source} (SI units, V in m/s):"]
+        lines += [f"  {name} = {value:.17g} (equilibrium)"
+                  for name, value in self.equilibrium.items()]
+        lines.append(f"  H_{n - 1}(V) = " +
+                     " + ".join(f"({_coef(c)})*V^{j}" for j, c in enumerate(hcoef)))
+        lines.append(f"  a{n}(V) = " +
+                     " + ".join(f"({_coef(c)})*V^{j}" for j, c in enumerate(acoef)))
+        if not all(np.isfinite(c) for c in [*hcoef, *acoef]):
+            lines.append("  (coefficients beyond double precision are printed as such; the "
+                         "crossings below are rational arithmetic)")
+        if not self.crossings:
+            lines.append(f"  no crossing in ({vmin:g}, {vmax:g}] m/s")
+        lines += [f"  {r.kind} crossing at V = {r.speed_m_s:.10g} m/s, "
+                  f"f = {r.frequency_hz:.10g} Hz" for r in self.crossings]
+        return self.text + "\n".join(lines) + "\n"
+
+
+def formula_report(gear: Gear, *, vmin: float | None = None, vmax: float | None = None,
+                   latex: bool = False) -> FormulaReport:
+    """The symbolic Routh-Hurwitz conditions, then the gear's speed polynomials and crossings.
+
+    Parameters
+    ----------
+    gear : Gear
+        The gear.
+    vmin, vmax : float, optional
+        Speed range [m/s] (default: the model's range; checked as by
+        :func:`~shimmylab.linear.stability.speed_range`, also with ``latex``).
+    latex : bool
+        Only the conditions, as LaTeX (no evaluation).
+
+    Returns
+    -------
+    FormulaReport
+        With ``not_evaluated`` set (and no polynomials or crossings) where a
+        coefficient does not reduce to a finite real number for the gear.
+
+    Raises
+    ------
+    InputError
+        For a bad speed range (naming ``vmin``/``vmax``), or a gear without
+        equilibrium.
+    """
+    lo, hi = speed_range(gear, vmin, vmax)
+    text = formula_text(gear.model, gear.options, latex=latex)
+    order = routh_hurwitz(gear.model, gear.options).order
+    report = FormulaReport(model=gear.model.name, source=gear.source,
+                           speed_range_m_s=(lo, hi), text=text, latex=latex, order=order,
+                           equilibrium={}, polynomials=None, crossings=[], not_evaluated="")
+    if latex:
+        return report
+    equilibrium = equilibrium_values(gear)
+    try:
+        polynomials = hurwitz_speed_polynomial(gear)
+        crossings = exact_crossings(gear, vmin=lo, vmax=hi)
+    except NotImplementedError as exc:
+        # the symbolic conditions are right; only their evaluation is not possible
+        return replace(report, equilibrium=equilibrium, not_evaluated=str(exc))
+    return replace(report, equilibrium=equilibrium, polynomials=polynomials,
+                   crossings=crossings)

@@ -80,6 +80,9 @@ _CANDIDATE_TOL = 1e-4
 #: after the Newton refinement a crossing must sit on the imaginary axis to this relative
 #: accuracy (``|Re(lambda)| / |lambda|``), a few hundred eps of a well-conditioned solve
 _ACCEPT_TOL = 1e-8
+#: and the last Newton step must have moved it by at most this fraction of its speed (a
+#: tenth of SPEED_RTOL): a residual on the axis alone is no speed accuracy at a low speed
+_NEWTON_RTOL = 1e-6
 #: shifts ``s`` of the pencil's companion linearisation, as fractions of the panel
 #: ``vmin + frac * (vmax - vmin)``: irrational fractions, so that no gear's special speeds
 #: (0, a round number, the middle) make ``Q(s)`` singular; the next is tried for the
@@ -686,8 +689,10 @@ def _classify(poly: PolyMatrix, cand: np.ndarray, hopf: bool, vmin: float, vmax:
 
     A candidate is kept if an eigenvalue of A(V) lies on the imaginary axis there
     (to ``_CANDIDATE_TOL``); with ``refine`` one Newton step on Re(lambda)(V)
-    polishes it (the pencil roots are already accurate to ~1e-11) and the result
-    must then sit on the axis to ``_ACCEPT_TOL``.
+    polishes it (the pencil roots are already accurate to ~1e-11 of the range), up
+    to three more where the result is not on the axis to ``_ACCEPT_TOL`` or the last
+    step moved it by more than ``_NEWTON_RTOL`` of itself; one still off or moving
+    is dropped.
 
     Returns speed, frequency and slope (B, K), and the eigenvalues of A at each kept
     speed: ``index`` (B, K) into the rows of ``eigs`` (-1 where none), the very
@@ -717,21 +722,29 @@ def _classify(poly: PolyMatrix, cand: np.ndarray, hopf: bool, vmin: float, vmax:
         eigs = _eig_at(sub, v)
         lam = _crossing_eigenvalue(eigs, hopf)
         keep = _residual(eigs, lam, hopf) < _ACCEPT_TOL
+        # a step of more than _NEWTON_RTOL of the speed came from a candidate that is no root
+        # of its own (the bialternate determinant vanishes near V = 0 with no eigenvalue on
+        # the axis: thota-7dof's 1.2e-9 m/s stepped to 1.4e-4 short of its 6.2e-4 m/s crossing,
+        # inside _ACCEPT_TOL of the axis): not converged whatever its residual
+        moving = np.abs(step) > _NEWTON_RTOL * np.abs(v)
         # candidates from a less accurate solve: a few more Newton steps, each checked
         for _ in range(3):
-            redo = np.nonzero(~keep & (v > vmin))[0]
+            redo = np.nonzero((~keep | moving) & (v > vmin))[0]
             if not redo.size:
                 break
             part = sub.take(redo)
             d = eigen_derivative(part, v[redo], lam[redo])
             step = np.divide(lam[redo].real, d.real, out=np.zeros(redo.size),
                              where=d.real != 0)
-            v[redo] = np.where(v[redo] - step > vmin, v[redo] - step, v[redo])
+            new = np.where(v[redo] - step > vmin, v[redo] - step, v[redo])
+            moving[redo] = np.abs(new - v[redo]) > _NEWTON_RTOL * np.abs(new)
+            v[redo] = new
             e = _eig_at(part, v[redo])
             eigs[redo] = e
             lam[redo] = _crossing_eigenvalue(e, hopf)
             dlam[redo] = d
             keep[redo] = _residual(e, lam[redo], hopf) < _ACCEPT_TOL
+        keep &= ~moving  # still moving after four steps: no crossing (the post-check decides)
     else:
         keep = np.ones(v.shape, bool)
     keep &= (v > vmin + tol_v) & (v <= vmax + tol_v)

@@ -58,7 +58,7 @@ from shimmylab.results import Result
 
 __all__ = ["CollocationOrbit", "CollocationBranch", "CycleBifurcation", "BIFURCATION_KINDS",
            "continue_collocation", "detect_bifurcations", "orbit_at", "check_amplitudes",
-           "NTST", "NCOL", "AMPLITUDE_SCALE", "AMPLITUDE_MIN"]
+           "NTST", "NCOL", "AMPLITUDE_SCALE", "AMPLITUDE_MIN", "AMPLITUDE_OVERSHOOT"]
 
 #: default number of mesh intervals and of collocation points per interval (AUTO's defaults)
 NTST, NCOL = 50, 4
@@ -79,6 +79,10 @@ AMPLITUDE_SCALE = 0.3
 AMPLITUDE_MIN = 1e-4 * AMPLITUDE_SCALE
 #: an amplitude limit may exceed the first orbit's amplitude by at least this factor
 _FIRST_ORBITS = 2.0
+#: a continuation step (collocation and shooting) is cut only where its predicted amplitude
+#: would pass the amplitude limit ``amplitude_max`` by more than this factor: the last orbit
+#: of a branch stopped by the limit lies at most about 10 % above it
+AMPLITUDE_OVERSHOOT = 1.1
 
 
 def check_amplitudes(gear: Gear, amplitude_max: float,
@@ -1000,10 +1004,11 @@ def continue_collocation(gear: Gear, hopf: float, *, param: str = "V",
         da = cur.rate
         if da < 0:
             h = min(h, 0.5 * cur.amplitude / (-da))
-        # nor pass the amplitude limit by more than a tenth of it (a stopping rule: the step
-        # is cut only where it would overshoot, never scaled by the limit)
-        if da > 0 and cur.amplitude + da * h > 1.1 * amplitude_max:
-            h = max((1.1 * amplitude_max - cur.amplitude) / da, h_min)
+        # nor pass the amplitude limit by more than AMPLITUDE_OVERSHOOT (a stopping rule: the
+        # step is cut only where it would overshoot, never scaled by the limit)
+        cap = AMPLITUDE_OVERSHOOT * amplitude_max
+        if da > 0 and cur.amplitude + da * h > cap:
+            h = max((cap - cur.amplitude) / da, h_min)
         # and s by at most a fifth of its value (a parameter may approach 0)
         if cur.s and abs(cur.tangent[-1]) * h > 0.2 * abs(cur.s):
             h = 0.2 * abs(cur.s) / abs(cur.tangent[-1])

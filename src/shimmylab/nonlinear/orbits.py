@@ -30,6 +30,7 @@ from shimmylab.linear.stability import critical_speeds, general_crossings, speed
 from shimmylab.models import Gear
 from shimmylab.models.field import GearField
 from shimmylab.nonlinear.collocation import (
+    AMPLITUDE_OVERSHOOT,
     AMPLITUDE_SCALE,
     NCOL,
     NTST,
@@ -341,10 +342,12 @@ def continue_orbits(gear: Gear, hopf_speed: float, *, amplitude_max: float = 0.3
             length = float(np.linalg.norm((z[-1] - z[-2]) * weights))
             tangent = (z[-1] - z[-2]) / length
             # a stopping rule, not a scale: the step is cut only where it would pass the
-            # amplitude limit by more than a tenth of it (the amplitude's rate from the secant)
+            # amplitude limit by more than AMPLITUDE_OVERSHOOT (the amplitude's rate from the
+            # secant)
             rate = (found[-1][5] - found[-2][5]) / length
-            if rate > 0 and found[-1][5] + rate * h > 1.1 * amplitude_max:
-                h = max((1.1 * amplitude_max - found[-1][5]) / rate, 2e-4 * h0)
+            cap = AMPLITUDE_OVERSHOOT * amplitude_max
+            if rate > 0 and found[-1][5] + rate * h > cap:
+                h = max((cap - found[-1][5]) / rate, 2e-4 * h0)
             pred = z[-1] + h * tangent
             res = _arclength_newton(field_, pred, tangent, weights, k)
             if res is None:
