@@ -143,14 +143,16 @@ def test_forced_response_is_not_a_limit_cycle(table1):
     assert s.status == "forced"
     assert s.forced.forcing_frequency_hz == pytest.approx(100.0 / 5.0)
     assert s.forced.response_frequency_hz == pytest.approx(20.0, rel=0.01)
-    assert s.forced.free_motion == "decaying" and s.forced.linear_stable
+    assert s.forced.free_motion == "decaying"
+    assert s.forced.linear_verdict == eigenvalues(table1, 100.0).verdict == "stable"
     assert s.forced.amplitude["theta"] > 0
 
 
 def test_unstable_gear_under_forcing_still_grows(table1):
     r = simulate(table1, speed=160.0, t_end=2.0, runway=parse_runway("sine:0.005:5"))
     assert r.summary.status in ("growing", "limit_cycle", "diverged")
-    assert r.summary.forced is not None and not r.summary.forced.linear_stable
+    assert r.summary.forced is not None
+    assert r.summary.forced.linear_verdict == eigenvalues(table1, 160.0).verdict == "unstable"
     assert r.summary.forced.free_motion == r.summary.status
 
 

@@ -87,13 +87,30 @@ def simulate(source: SourceArg = None,
         return
     s = result.summary
     units = dict(zip(gear.model.state_names, gear.model.state_units, strict=True))
-    line = f"{gear.title or gear.source} at V = {speed:g} m/s: {s.status}"
+    print(_status_line(gear.title or gear.source, speed, s, units))
+    print("amplitude (last fifth): " + ", ".join(f"{k} {v:.4g} {units[k]}"
+                                                 for k, v in s.amplitude.items()))
+    if s.forced is not None:
+        f = s.forced
+        rate = (f", growth rate {f.free_growth_rate_1_s:.4g} 1/s"
+                if f.free_growth_rate_1_s is not None else "")
+        print(f"forced by the runway at {f.forcing_frequency_hz:.4g} Hz; free motion (forcing "
+              f"removed): {f.free_motion}{rate}; linear stability at this speed: "
+              f"{f.linear_verdict}")
+
+
+def _status_line(title: str, speed: float, s: Any, units: dict[str, str]) -> str:
+    """The first line ``simulate`` prints: the status of the response ``s`` and its numbers."""
+    line = f"{title} at V = {speed:g} m/s: {s.status}"
+    offsets = ", ".join(f"{k} {v:.4g} {units[k]}" for k, v in s.offset.items())
     if s.status == "no_motion":
         line += " (nothing moved: every state stays at its equilibrium; the disturbance is zero)"
     elif s.status == "at_rest":
         line += (" (the motion has stopped: the gear comes to rest away from its equilibrium, "
-                 "at " + ", ".join(f"{k} {v:.4g} {units[k]}" for k, v in s.offset.items())
-                 + " from it)")
+                 f"at {offsets} from it)")
+    elif s.offset:  # settling about a level held by a persistent input (classify)
+        line += (f" (about a steady offset from its equilibrium, at {offsets} from it: the "
+                 "motion is measured about that level)")
     if s.growth_rate_1_s is not None and s.forced is None:
         line += f", growth rate {s.growth_rate_1_s:.4g} 1/s"
     elif s.status in ("decaying", "growing") and s.fit_periods is not None:
@@ -105,16 +122,7 @@ def simulate(source: SourceArg = None,
         line += f", frequency {s.frequency_hz:.4g} Hz"
     if s.diverged_at_s is not None:
         line += f" (stopped at t = {s.diverged_at_s:.4g} s)"
-    print(line)
-    print("amplitude (last fifth): " + ", ".join(f"{k} {v:.4g} {units[k]}"
-                                                 for k, v in s.amplitude.items()))
-    if s.forced is not None:
-        f = s.forced
-        rate = (f", growth rate {f.free_growth_rate_1_s:.4g} 1/s"
-                if f.free_growth_rate_1_s is not None else "")
-        print(f"forced by the runway at {f.forcing_frequency_hz:.4g} Hz; free motion (forcing "
-              f"removed): {f.free_motion}{rate}; linear stability at this speed: "
-              f"{'stable' if f.linear_stable else 'unstable'}")
+    return line
 
 
 @app.command()

@@ -57,6 +57,19 @@ MIN_DISTURBANCE = 1e-200
 #: a runway must take at least this many of the integrator's smallest steps
 #: (``MIN_STEP`` of the run) to pass one wavelength (sine) or the bump under the tire
 RUNWAY_MIN_STEPS = 100
+#: work budget of a run with a runway input, in evaluations of the vector field: at most
+#: ``RUNWAY_WORK_ALLOWANCE`` plus ``RUNWAY_WORK_PER_PERIOD`` per period of the model's
+#: fastest mode (``max |lambda| / 2 pi`` at the speed) of the simulated time reached.
+#: Measured on the seed gear at 100 m/s (fastest mode 23 Hz): a sine runway forcing at
+#: 20 Hz takes 165 evaluations per period of that mode, at 1 kHz about 4200, at 2 kHz
+#: about 6400: the budget admits runway content up to about 100 times the fastest mode
+#: (2 kHz there: a 5 cm wavelength at 100 m/s, shorter than the tire's contact patch,
+#: filtered by the gear), about a minute of work for a 5 s run; content faster than that
+#: is refused after the allowance (half a second of work), not integrated for hours
+RUNWAY_WORK_PER_PERIOD = 1e4
+#: evaluations a runway run may spend before the budget per period applies: the start, the
+#: edges of a bump or a step in the runway velocity (a few hundred each)
+RUNWAY_WORK_ALLOWANCE = 10_000
 #: smallest ``atol`` (relative to the disturbance): a smaller one asks LSODA for error
 #: control far below what double precision resolves of the response, and it crawls
 #: (1e-320 never finishes)
@@ -165,8 +178,12 @@ class ForcedResponse(Result):
         from its final state with a smooth runway, classified alone.
     free_growth_rate_1_s : float or None
         Growth rate of that free motion [1/s] (None where :func:`classify` gives none).
-    linear_stable : bool
-        All eigenvalues at this speed in the left half plane.
+    linear_verdict : {"stable", "marginal", "unstable"}
+        The linear stability of the equilibrium at this speed,
+        :attr:`shimmylab.linear.stability.EigenResult.verdict`: ``marginal`` where no
+        eigenvalue is right of the imaginary axis and one is on it to rounding
+        (``axis_tol_1_s``: at a crossing speed), where the sign of its real part is no
+        verdict.
     """
 
     forcing_frequency_hz: float
@@ -174,7 +191,7 @@ class ForcedResponse(Result):
     amplitude: dict[str, float]
     free_motion: str
     free_growth_rate_1_s: float | None
-    linear_stable: bool
+    linear_verdict: str
 
 
 @dataclass(frozen=True)
@@ -206,8 +223,12 @@ class ResponseSummary(Result):
         Under a sine runway: the forced response and the free motion.
     offset : dict of str -> float
         For ``at_rest``: each state held away from its equilibrium, and its
-        final value minus the equilibrium (mean over the last fifth, SI); empty
-        otherwise.
+        final value minus the equilibrium (mean over the last fifth, SI). For a
+        motion that still oscillates, but about a level away from the equilibrium
+        that a persistent input holds it at (a runway drifting sideways at a
+        constant velocity: the gear tracks it at a steady deflection), each state
+        settled about such a level and that level (the same mean, SI); the status,
+        growth rate and frequency are then of the motion about it. Empty otherwise.
     fit_periods : int or None
         Number of periods spanned by the peaks the growth rate is fitted to (the
         later half of the peaks); None where no peaks were fitted.
@@ -306,6 +327,15 @@ class _Runaway(Exception):
         self.t = float(t)
 
 
+class _TooMuchWork(Exception):
+    """A runway run spent more evaluations than its budget for the time reached."""
+
+    def __init__(self, t: float, count: int):
+        super().__init__(t, count)
+        self.t = float(t)
+        self.count = int(count)
+
+
 class _NotFinite(Exception):
     """The vector field is not finite at a state within the divergence limits."""
 
@@ -349,6 +379,46 @@ def _check_runway(runway: Runway, field_: Any, start: np.ndarray, speed: float,
         raise InputError(f"runway AMPLITUDE: the runway's lateral velocity (up to {peak:.3g} "
                          "m/s) would carry the gear past the model's range within the "
                          "integrator's smallest step; use a smaller AMPLITUDE")
+
+
+def _runway_budget(gear: Gear, speed: float, t_final: float,
+                   eigen: Any = None) -> tuple[float, float]:
+    """The runway work budget: evaluations per second of simulated time, and the fastest
+    mode's frequency [Hz] it is set by (:data:`RUNWAY_WORK_PER_PERIOD`).
+
+    Why a budget on the work rather than a check of the runway's frequency: a runway
+    input is any object with ``velocity(t, speed)`` (a user's measured profile, the
+    test rig's flywheel), which declares no frequency; sampling it cannot bound its
+    content (a tone at a multiple of the sampling rate aliases to a constant, and content
+    may start late in the run); a floor on the step size cannot tell one sharp event (the
+    edge of a bump, a step in the runway velocity: a few tiny steps) from content that is
+    fast throughout (tiny steps all the way). The count of evaluations against the
+    simulated time reached measures what makes a run crawl, whatever the input; it is
+    deterministic (a count, not a clock), does not change a run it does not stop, and
+    stops a run that cannot advance after :data:`RUNWAY_WORK_ALLOWANCE` evaluations.
+    """
+    e = eigen if eigen is not None else eigenvalues(gear, speed)
+    fastest = float(np.max(np.abs(e.eigenvalues))) / (2 * np.pi) if e.eigenvalues.size \
+        else 0.0
+    fastest = max(fastest, 1.0 / t_final)  # (a model at rest everywhere: the run's own scale)
+    return RUNWAY_WORK_PER_PERIOD * fastest, fastest
+
+
+def _too_fast(runway: RunwayInput, speed: float, fastest: float, stop: _TooMuchWork) -> str:
+    """The one-line message of a runway run stopped by its work budget."""
+    work = (f"{stop.count} evaluations of the vector field had reached only t = {stop.t:.3g} "
+            f"s, beyond the budget of {RUNWAY_WORK_ALLOWANCE} plus {RUNWAY_WORK_PER_PERIOD:g} "
+            f"per period of the model's fastest mode ({fastest:.3g} Hz at {speed:g} m/s; "
+            "RUNWAY_WORK_PER_PERIOD)")
+    if isinstance(runway, Runway):
+        kind = "WAVELENGTH" if runway.kind == "sine" else "LENGTH"
+        what = (f"forcing at {speed / runway.length:.3g} Hz" if runway.kind == "sine" else
+                f"the bump passes under the tire in {runway.length / speed:.3g} s")
+        return (f"runway {kind}: the runway is faster than the integrator can follow in "
+                f"reasonable work ({what}): {work}; use a longer {kind}")
+    return (f"runway: the runway input is faster than the integrator can follow in reasonable "
+            f"work: {work}; content far above the model's modes is filtered by the gear: "
+            "smooth the input")
 
 
 def _diverged_at_start(gear: Gear, start: np.ndarray, eq: np.ndarray, speed: float,
@@ -400,8 +470,10 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
     ------
     InputError
         For bad input, a non-zero disturbance below :data:`MIN_DISTURBANCE`, a
-        runway the integrator cannot follow, and a failed integration (LSODA's
-        message, naming the input: a failure is not a divergence).
+        runway the integrator cannot follow (too short, too steep, or content too
+        fast to integrate in reasonable work: the work budget of
+        :data:`RUNWAY_WORK_PER_PERIOD`, see :func:`_runway_budget`), and a failed
+        integration (LSODA's message, naming the input: a failure is not a divergence).
     """
     if not math.isfinite(speed) or speed < 0:
         raise InputError(f"speed: must be a finite speed >= 0 (got {speed})")
@@ -429,8 +501,9 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
                                                                         "impulse")
     if not x0 and not impulse and runway is None:
         start[primary_state(gear)] += 0.01
+    # the eigenvalues set the default output interval and a runway run's work budget
+    e = eigenvalues(gear, speed) if speed > 0 and (dt is None or runway is not None) else None
     if dt is None:
-        e = eigenvalues(gear, speed) if speed > 0 else None
         osc = e.frequency_hz[e.frequency_hz > 0] if e is not None else np.array([])
         f = float(osc[0]) if osc.size else 10.0
         dt = 1.0 / (40 * max(f, 1e-3))
@@ -457,8 +530,16 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
     _check_disturbance(x0, impulse, runway, size)
     if isinstance(runway, Runway):
         _check_runway(runway, field_, start, float(speed), t_final, fastest)
+    # work budget of a runway run (_runway_budget): evaluations, and the time reached
+    per_second, fastest_mode = _runway_budget(gear, speed, t_final, e) if runway is not None \
+        else (math.inf, 0.0)
+    count, reached = [0], [0.0]
 
     def rhs(t: float, x: np.ndarray) -> np.ndarray:
+        count[0] += 1
+        reached[0] = max(reached[0], t)
+        if count[0] > RUNWAY_WORK_ALLOWANCE + per_second * reached[0]:
+            raise _TooMuchWork(reached[0], count[0])
         if progress is not None and t >= told[0] + 0.01 * t_final:
             told[0] = t
             progress(stage, round(t, 6), t_final)
@@ -499,6 +580,9 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
                             min_step=MIN_STEP * float(t_eval[-1]))
         except _Runaway as stop:
             return _diverged_at_start(gear, start, eq, speed, t=stop.t)
+        except _TooMuchWork as stop:
+            assert runway is not None  # only a runway run has a budget
+            raise InputError(_too_fast(runway, float(speed), fastest_mode, stop)) from None
         except _NotFinite as stop:
             raise InputError(f"{culprit}: the integration failed at t = {stop.t:.4g} s (the "
                              "vector field is not finite at a state within the model's "
@@ -552,7 +636,7 @@ def _forced(gear: Gear, result: SimulationResult, runway: Runway, *, dt: float, 
         forcing_frequency_hz=result.speed_m_s / runway.length,
         response_frequency_hz=s.frequency_hz, amplitude=dict(s.amplitude),
         free_motion=free.status, free_growth_rate_1_s=free.growth_rate_1_s,
-        linear_stable=eigenvalues(gear, result.speed_m_s).stable)
+        linear_verdict=eigenvalues(gear, result.speed_m_s).verdict)
     # a free motion that dies out (to the equilibrium or at rest) is not self-excited
     status = "forced" if free.status in ("decaying", "at_rest", "no_motion") else free.status
     return replace(s, status=status, forced=forced)
@@ -598,9 +682,12 @@ def classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
         equilibrium, by :data:`REST_OFFSET_RATIO`), ``limit_cycle`` (sustained
         oscillation of the primary state whose last peaks are steady), else
         ``growing`` or ``decaying``; :func:`simulate` tells forced from
-        self-excited motion. ``growth_rate_1_s``: a least-squares fit of log
-        peak amplitude against time over the second half of the peaks above
-        the numerical noise floor, given only where those span at least
+        self-excited motion. A record that still moves, but oscillates about a
+        level away from the equilibrium (:data:`SETTLE_MIN_CROSSINGS`), is judged
+        about that level (in ``offset``), not about the equilibrium.
+        ``growth_rate_1_s``: a least-squares fit of log peak amplitude against
+        time over the second half of the peaks above the numerical noise floor,
+        given only where those span at least
         :data:`MIN_FIT_PERIODS` periods (for a limit cycle, over its last five
         peaks; for motion without oscillation, from the envelope at the start
         and the end); ``frequency_hz`` (from the mean spacing of those peaks),
@@ -640,8 +727,24 @@ REST_OFFSET_RATIO = 10.0
 #: fewer are biased by the beating of modes (the seed gear at 100 m/s after a bump: 4
 #: periods give -0.44 1/s, 16 give -3.69, 33 give -3.74, for a least damped mode at -3.77)
 MIN_FIT_PERIODS = 10
+#: settling about an offset (a level a persistent input holds the gear at, not yet at
+#: rest): a state's mean over the last fifth is at least CYCLE_MIN_OSCILLATION of its
+#: largest |dx| and REST_OFFSET_RATIO times its swing there, and the state crosses that
+#: mean at least this many times there (it oscillates about it: a state still creeping
+#: monotonically toward its equilibrium crosses it once)
+SETTLE_MIN_CROSSINGS = 2
 #: no motion: every |dx| within this many ulps of its equilibrium value (0 at zero)
 NO_MOTION_ROUNDOFF = 4.0
+
+
+def _fit_peaks(t: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    """The peaks of ``s`` a growth rate is fitted to: above the noise floor of the
+    integration (:data:`NOISE_FLOOR`), the later half of them; and whether ``s`` has
+    oscillation peaks at all (two or more above that floor)."""
+    tp, yp = _peaks(t, s)
+    keep = yp > NOISE_FLOOR * np.max(np.abs(s))
+    tp, yp = tp[keep], yp[keep]
+    return tp[len(tp) // 2:], yp[len(yp) // 2:], len(tp) >= 2
 
 
 def _classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
@@ -657,12 +760,7 @@ def _classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
                                       * (eq != 0)):
         out["status"] = "no_motion"
         return out
-    # peaks above the noise floor of the integration, second half of them
-    tp, yp = _peaks(t, dx[:, primary])
-    keep = yp > NOISE_FLOOR * np.max(np.abs(dx[:, primary]))
-    tp, yp = tp[keep], yp[keep]
-    oscillates = len(tp) >= 2  # the record has oscillation peaks at all
-    tp, yp = tp[len(tp) // 2:], yp[len(yp) // 2:]
+    tp, yp, oscillates = _fit_peaks(t, dx[:, primary])
     if len(tp) >= 2:
         out["frequency_hz"] = float((len(tp) - 1) / (tp[-1] - tp[0]))
     if diverged_at is not None:
@@ -678,6 +776,20 @@ def _classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
         out.update(status="at_rest", frequency_hz=None,
                    offset={name: float(mean[k]) for k, name in enumerate(names) if held[k]})
         return out
+    # still moving, but about a level away from the equilibrium, which a persistent input
+    # holds it at (a runway drifting sideways at a constant velocity: the gear tracks it at
+    # a steady deflection): the motion is measured about that level. About the equilibrium,
+    # a decaying oscillation on a large offset has peaks that barely change: a slow decay or
+    # a limit cycle, where the motion about the level decays at the least damped rate
+    crossings = np.count_nonzero(np.diff(np.signbit(tail - mean), axis=0), axis=0)
+    settled = (np.abs(mean) >= CYCLE_MIN_OSCILLATION * largest) \
+        & (np.abs(mean) >= REST_OFFSET_RATIO * swing) & (crossings >= SETTLE_MIN_CROSSINGS)
+    if np.any(settled):
+        dx = dx - np.where(settled, mean, 0.0)
+        out["offset"] = {name: float(mean[k]) for k, name in enumerate(names) if settled[k]}
+        tp, yp, oscillates = _fit_peaks(t, dx[:, primary])
+        out["frequency_hz"] = float((len(tp) - 1) / (tp[-1] - tp[0])) if len(tp) >= 2 \
+            else None
     sustained = not still[primary]
     if len(tp) >= 3 and np.all(yp > 0):
         sigma = float(np.polyfit(tp, np.log(yp), 1)[0])
