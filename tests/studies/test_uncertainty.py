@@ -184,6 +184,32 @@ def test_censored_samples_count_and_probability_is_exact_below_vmax(gear):
         monte_carlo(gear, spec, samples=64, required_speed=160, vmax=150, sampler="random")
 
 
+def test_quantiles_say_censored_apart_from_too_few_samples(gear):
+    """64 samples estimate no 1 % quantile: "n/a (too few samples)", not "> vmax" (it read
+    as a 0.1 % quantile above 200 m/s beside a median of 100 m/s); a censored one, checked
+    against the samples themselves, is "> vmax"."""
+    spec = load_spec(EXAMPLE, gear)
+    mc = monte_carlo(gear, spec, samples=64, scenarios=[], vmax=160, sampler="random", seed=3)
+    c = mc.case()
+    cens = mc.dataset.censored.sel(case="tolerances").values
+    assert 0 < cens.mean() < 0.5  # so q95 is censored and q50 is not
+    for key, q in zip(c.quantiles, (0.001, 0.01, 0.05, 0.5, 0.95), strict=True):
+        expected = ("too few samples" if 64 * q < 1 else
+                    "above vmax" if np.sort(cens)[int(np.ceil(q * 64)) - 1] else "estimated")
+        assert c.quantile_status[key] == expected
+    assert c.quantile_status["q0_1"] == c.quantile_status["q1"] == "too few samples"
+    assert c.quantile_status["q95"] == "above vmax" and c.quantile_status["q50"] == "estimated"
+    lines = mc.to_markdown().splitlines()
+    head = next(line for line in lines if line.startswith("| case"))
+    row = next(line for line in lines if line.startswith("| tolerances"))
+    cells = dict(zip((x.strip() for x in head.strip("|").split("|")),
+                     (x.strip() for x in row.strip("|").split("|")), strict=True))
+    assert cells["Vcr 0.1 % [m/s]"] == cells["Vcr 1 % [m/s]"] == "n/a (too few samples)"
+    assert cells["Vcr 95 % [m/s]"] == "> vmax"
+    assert cells["Vcr 50 % [m/s]"] == f"{c.quantiles['q50']:.1f}"
+    assert c.to_dict()["quantile_status"]["q95"] == "above vmax"
+
+
 def test_intervals_match_scipy(gear):
     for k, n in ((0, 50), (3, 1000), (999, 1000), (17, 64)):
         ci = stats.binomtest(k, n).proportion_ci(0.95, method="exact")

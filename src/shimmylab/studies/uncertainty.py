@@ -1178,9 +1178,14 @@ class CaseSummary(Result):
         Its confidence interval (:attr:`interval`, :attr:`confidence`).
     quantiles : dict of str -> float
         Quantiles of the critical speed [m/s] (``"q05"`` ...), NaN where the
-        quantile is censored (above ``vmax``).
+        quantile is censored (above ``vmax``) or not estimable (fewer than
+        ``1/q`` samples): :attr:`quantile_status` says which.
     frequency_quantiles : dict of str -> float
         Quantiles of the critical frequency [Hz] over the samples with a crossing.
+    quantile_status : dict of str -> str
+        Per quantile of :attr:`quantiles`: ``"estimated"``, ``"above vmax"``
+        (censored: more than ``1 - q`` of the samples have no crossing up to
+        ``vmax``) or ``"too few samples"`` (``samples * q < 1``).
     """
 
     case: str
@@ -1194,6 +1199,7 @@ class CaseSummary(Result):
     probability_high: float
     quantiles: dict[str, float]
     frequency_quantiles: dict[str, float]
+    quantile_status: dict[str, str] = field(default_factory=dict)
 
 
 QUANTILES = (0.001, 0.01, 0.05, 0.5, 0.95)
@@ -1290,7 +1296,7 @@ class MonteCarloResult(DatasetResult):
             if math.isfinite(req):
                 row += f" {f(c.probability, '.3g')} | {f(c.probability_low, '.3g')} to " \
                        f"{f(c.probability_high, '.3g')} |"
-            row += "".join(f" {_quantile_text(c.quantiles[q])} |" for q in qs)
+            row += "".join(f" {_quantile_text(c, q)} |" for q in qs)
             row += f" {f(c.frequency_quantiles.get('q50', math.nan), '.2f')} |"
             lines.append(row)
         if math.isfinite(req):
@@ -1308,8 +1314,11 @@ class MonteCarloResult(DatasetResult):
                 "spec": self.dataset.attrs.get("spec", "")}
 
 
-def _quantile_text(v: float) -> str:
-    return format(v, ".1f") if math.isfinite(v) else "> vmax"
+def _quantile_text(case: CaseSummary, q: str) -> str:
+    v = case.quantiles[q]
+    if math.isfinite(v):
+        return format(v, ".1f")
+    return "> vmax" if case.quantile_status.get(q) == "above vmax" else "n/a (too few samples)"
 
 
 def _case_name(case: Sequence[str]) -> str:
@@ -1502,10 +1511,13 @@ def _summary(ds: xr.Dataset, name: str, req: float, confidence: float, interval:
     else:
         k, p, plo, phi = 0, math.nan, math.nan, math.nan
     srt = np.sort(np.where(cens, np.inf, y))
-    quant = {}
+    quant, status = {}, {}
     for q in QUANTILES:
         v = float(srt[min(int(math.ceil(q * n)) - 1, n - 1)]) if q * n >= 1 else math.nan
-        quant[f"q{q * 100:g}".replace(".", "_")] = v if math.isfinite(v) else math.nan
+        key = f"q{q * 100:g}".replace(".", "_")
+        quant[key] = v if math.isfinite(v) else math.nan
+        status[key] = ("too few samples" if q * n < 1 else
+                       "estimated" if math.isfinite(v) else "above vmax")
     fq = {}
     if "critical_frequency" in ds:
         f = ds["critical_frequency"].sel(case=name).values
@@ -1515,7 +1527,8 @@ def _summary(ds: xr.Dataset, name: str, req: float, confidence: float, interval:
     return CaseSummary(case=name, samples=n, censored=int(cens.sum()),
                        unstable_at_vmin=int(ds["unstable_at_vmin"].sel(case=name).values.sum()),
                        required_speed_m_s=req, failures=k, probability=p, probability_low=plo,
-                       probability_high=phi, quantiles=quant, frequency_quantiles=fq)
+                       probability_high=phi, quantiles=quant, frequency_quantiles=fq,
+                       quantile_status=status)
 
 
 def _cdf_dataset(ds: xr.Dataset, names: list[str], vmin: float, vmax: float, confidence: float,
