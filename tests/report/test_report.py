@@ -145,11 +145,15 @@ def test_study_rows_equal_the_study_command(page, tmp_path):
                 pytest.approx(row[column], rel=1e-12, nan_ok=True)
 
 
-def test_uncertainty_summary_equals_the_uncertainty_command(page, tmp_path):
+def test_uncertainty_summary_equals_the_uncertainty_command(page, report_file, tmp_path):
     code, out, err = cli("uncertainty", *SRC, "--spec", str(SPEC), "--speed", "100.0",
                          "--quiet", "--out", str(tmp_path / "unc"))
     assert code == 0, err
     md = (tmp_path / "unc" / "summary.md").read_text()
+    # the quantiles without a number say why, as the command does (censored or too few)
+    html = report_file[0].read_text()
+    for word, escaped in (("> vmax", "&gt; vmax"), ("n/a (too few samples)",) * 2):
+        assert html.count(f">{escaped}</td>") == md.count(f" {word} |")
     for case in ("tolerances", "leaky-damper", "worn-tire"):
         row = next(line for line in md.splitlines() if line.startswith(f"| {case} |"))
         p = float(row.split("|")[4])
