@@ -65,26 +65,30 @@ def vgf_figure(gear: Gear, result: CriticalSpeedResult, *, ax: Any = None,
     speeds = vgf_speeds(vmin, vmax, points)
     curves = vgf_curves(gear, speeds)
     fig, (ax1, ax2) = panels(ax, 2, figsize=(8.0, 7.0))
+    finite = np.concatenate([m.damping_ratio[np.isfinite(m.damping_ratio)] for m in curves]
+                            or [np.zeros(0)])
+    top = float(np.clip(finite.max(), 0.05, 1.0)) if finite.size else 1.0
+    bottom = float(min(finite.min(), -0.02)) if finite.size else -0.1
+    pad = 0.05 * (top - bottom)
     for m in curves:
         f = m.frequency_hz[np.isfinite(m.frequency_hz)]
-        ax1.plot(speeds, m.damping_ratio, "-", color=m.colour, lw=1.6,
-                 label=f"{m.label} ({f[0]:.1f}-{f[-1]:.1f} Hz)")
+        zeta = np.abs(m.damping_ratio[np.isfinite(m.damping_ratio)])
+        band = f"{f.min():.1f}-{f.max():.1f} Hz"  # the range it spans, not its two ends
+        label = f"{m.label} ({band})"
+        if zeta.size and zeta.max() < 0.01 * (top - bottom):  # else unseen under the zero line
+            label = f"{m.label} ({band}; |damping ratio| <= {zeta.max():.1g}, on the zero line)"
+        ax1.plot(speeds, m.damping_ratio, "-", color=m.colour, lw=1.6, label=label, zorder=3)
         ax2.plot(speeds, m.frequency_hz, "-", color=m.colour, lw=1.6)
-    ax1.axhline(0.0, color="k", lw=0.8)
+    ax1.axhline(0.0, color="0.35", lw=0.8, zorder=2)  # under the curves: a mode may lie on it
     for cr in result.crossings:
         destab = cr.direction == "destabilizing"
         colour_c = "tab:red" if destab else "tab:green"
         what = f"{cr.mode or 'a mode'} {'loses' if destab else 'regains'} stability"
         for a in (ax1, ax2):
             a.axvline(cr.speed_m_s, color=colour_c, lw=1.0, ls="--")
-        ax1.plot([cr.speed_m_s], [0.0], "o", color=colour_c,
+        ax1.plot([cr.speed_m_s], [0.0], "o", color=colour_c, zorder=4,
                  label=f"{cr.speed_m_s:.2f} m/s: {what} ({cr.frequency_hz:.2f} Hz)")
         ax2.plot([cr.speed_m_s], [cr.frequency_hz], "o", color=colour_c)
-    finite = np.concatenate([m.damping_ratio[np.isfinite(m.damping_ratio)] for m in curves]
-                            or [np.zeros(0)])
-    top = float(np.clip(finite.max(), 0.05, 1.0)) if finite.size else 1.0
-    bottom = float(min(finite.min(), -0.02)) if finite.size else -0.1
-    pad = 0.05 * (top - bottom)
     ax1.set_ylim(bottom - pad, top + pad)
     ax1.set_ylabel("damping ratio -Re/|lambda| [-]\n(below 0: growing, unstable)")
     ax2.set_ylabel("frequency Im(lambda)/(2 pi) [Hz]")
