@@ -93,16 +93,22 @@ def convergence_figure(result: Any, ax: Any = None) -> Figure:
         return fig
     n = conv.n.values
     floor = []
+    bounds: dict[float, float] = {}  # n -> upper bound with no failure: the same for every case
+    none_yet: list[str] = []
     for i, case in enumerate(conv.case.values):
         c = conv.sel(case=case)
         p, lo, hi = c.probability.values, c.probability_low.values, c.probability_high.values
         some = p > 0
-        a.errorbar(n[some], p[some], yerr=[p[some] - lo[some], hi[some] - p[some]], fmt="o-",
-                   ms=3, capsize=2, color=f"C{i}", label=str(case))
+        if some.any():  # a case with no failure at all has no line to draw
+            a.errorbar(n[some], p[some], yerr=[p[some] - lo[some], hi[some] - p[some]],
+                       fmt="o-", ms=3, capsize=2, color=f"C{i}", label=str(case))
         if (~some).any():  # no failure yet: what the run can say is the upper bound
-            a.plot(n[~some], hi[~some], "v", mfc="none", color=f"C{i}",
-                   label=f"{case}: no failure yet, upper bound")
+            none_yet.append(str(case))
+            bounds.update(zip(n[~some].tolist(), hi[~some].tolist(), strict=True))
         floor += [x for x in (*p[some], *lo[lo > 0], *hi) if x > 0]
+    if bounds:  # one series: per-case markers with no failure would lie on one another
+        a.plot(list(bounds), list(bounds.values()), "v", mfc="none", color="0.3",
+               label=f"no failure yet, upper bound ({', '.join(none_yet)})")
     a.set_xscale("log")
     if floor:
         a.set_yscale("log")
