@@ -256,8 +256,9 @@ class Gear(_GearData):
             Classify each Hopf crossing as super- or subcritical (first
             Lyapunov coefficient); single gears only.
         **values : float or array_like
-            Parameters to replace. Arrays (one shape; or pass a whole table as
-            ``gear.critical(**dataframe)``) make a batch: every row at once.
+            Parameters to replace. Arrays (one shape, any number of dimensions;
+            scalars broadcast; or pass a whole table as ``gear.critical(**dataframe)``)
+            make a batch: every element at once.
 
         Returns
         -------
@@ -265,9 +266,23 @@ class Gear(_GearData):
             For scalar values: each crossing with speed [m/s], frequency [Hz],
             direction and criticality; ``critical_speed_m_s``.
         CriticalTable
-            For arrays: critical speed and frequency per row.
+            For arrays: critical speed and frequency per element, in the arrays'
+            shape (``critical_speed_m_s``; the dataset is the flat table, dimension
+            ``config``).
+
+        Raises
+        ------
+        InputError
+            ``values``: a value that is not numbers, or arrays of different shapes
+            (naming the parameters and their shapes); a value out of its bounds.
         """
-        arrays = {k: np.asarray(v) for k, v in values.items()}
+        arrays = {}
+        for k, v in values.items():
+            try:
+                arrays[k] = np.asarray(v, dtype=float)
+            except (TypeError, ValueError):
+                raise InputError(f"values: {k} must be a number or an array of numbers of "
+                                 f"one shape (got {v!r:.60})") from None
         if any(a.ndim > 0 for a in arrays.values()):
             from shimmylab.linear.batch import critical_speeds_table
 

@@ -446,3 +446,54 @@ def test_an_unknown_route_is_an_input_error_naming_method():
     with pytest.raises(InputError, match=r"^method: 'x' is not a route"):
         critical_speeds_batch(gear.model.linear_coefficients(gear.values(), gear.options),
                               method="x")
+
+
+# ------------------------------------------------------------------ the batch API's input
+def test_batch_of_mismatched_arrays_names_the_parameters_and_shapes():
+    import shimmylab as sl
+
+    gear = sl.load()
+    with pytest.raises(InputError) as exc:
+        gear.critical(Csh=np.array([1.0, 2.0]), Lg=np.array([0.5, 0.6, 0.7]))
+    assert str(exc.value) == ("values: Csh has shape (2,), Lg has shape (3,): the arrays must "
+                              "have one shape (or be scalars)")
+    for bad, shown in (([[1.0, 2.0], [3.0]], "[[1.0, 2.0], [3.0]]"), (np.array(["a", "b"]),
+                                                                       "array(['a', 'b']")):
+        with pytest.raises(InputError, match=re.escape(f"values: Csh must be a number or an "
+                                                       f"array of numbers of one shape (got "
+                                                       f"{shown}")):
+            gear.critical(Csh=bad)
+    # the validator every batch route shares names them too (not numpy's argument numbers)
+    values = {**gear.values(), "Csh": np.ones(2), "Ks": np.ones(3) * 1e5}
+    with pytest.raises(InputError) as exc:
+        Xiao2025.Parameters.validate_batch(values, where="design point")
+    assert str(exc.value) == ("design point: Ks has shape (3,), Csh has shape (2,): the arrays "
+                              "must have one shape (or be scalars)")
+    assert "arg " not in str(exc.value)
+
+
+def test_batch_keeps_the_input_shape():
+    import shimmylab as sl
+
+    gear = sl.load()
+    csh = np.array([[40.0, 80.0, 120.0], [60.0, 100.0, 140.0]])
+    lg = np.array([[0.5, 0.6, 0.7], [0.45, 0.55, 0.65]])
+    table = gear.critical(Csh=csh, Lg=lg, H1=0.2)
+    assert table.shape == (2, 3)
+    assert table.critical_speed_m_s.shape == (2, 3) == table.critical_frequency_hz.shape
+    assert table.dataset.sizes["config"] == 6  # the dataset stays the flat table
+    assert table.dataset.attrs["input_shape"] == [2, 3]
+    # element (i, j) is the gear with those values, by the single-gear route
+    for i in range(2):
+        for j in range(3):
+            one = gear.critical(Csh=float(csh[i, j]), Lg=float(lg[i, j]), H1=0.2,
+                                nonlinear=False)
+            want = one.critical_speed_m_s
+            got = table.critical_speed_m_s[i, j]
+            assert (np.isnan(got) if want is None else got == pytest.approx(want, rel=1e-9))
+    # the flat table is the C-order of the same
+    np.testing.assert_array_equal(table.dataset.critical_speed.values,
+                                  table.critical_speed_m_s.ravel())
+    np.testing.assert_array_equal(table.dataset.Csh.values, csh.ravel())
+    # a 1-D table keeps its length
+    assert gear.critical(Csh=np.array([50.0, 100.0])).critical_speed_m_s.shape == (2,)

@@ -222,6 +222,64 @@ def test_cli_stdout_names_the_numbers(report_file, page):
     assert "PASS" in out or "FAIL" in out
 
 
+# ------------------------------------------------------------------ the header's command
+def _report_parser_params(args: list[str]) -> dict:
+    """``shimmylab report ARGS`` as the command line parses it: option name -> value."""
+    import typer
+
+    import shimmylab.cli  # noqa: F401  (registers the commands on the app)
+    from shimmylab.cli.common import app
+
+    command_ = typer.main.get_command(app).commands["report"]  # type: ignore[attr-defined]
+    return command_.make_context("report", list(args)).params
+
+
+def test_header_command_carries_every_setting(report_file):
+    """The "made by" line is the command that makes the same report: every option that
+    changed the content, here the study grids too (were left out)."""
+    from conftest import ARGS
+
+    html = report_file[0].read_text()
+    made = re.search(r'<dt>made by</dt><dd><code class="cmd">([^<]*)</code>', html)
+    import html as htmllib
+
+    line = htmllib.unescape(made.group(1))
+    assert line == ("shimmylab report xiao2025-table1 --set Csh=90.0 --out report.html "
+                    "--required 100.0 --uncertainty uncertainty-table1.toml --points 21 "
+                    "--map-speeds 41")
+    # parsed by the command line, it gives the options the report was made with
+    made_with = _report_parser_params([a for a in ARGS if a != "--quiet"] + ["--out", "x.html"])
+    again = _report_parser_params(shlex.split(line)[2:])
+    for name in ("source", "required", "uncertainty", "points", "map_speeds", "t_end"):
+        assert again[name] == made_with[name], name
+    assert load_source(again["source"], sets=again["set_"]).values() == \
+        load_source(made_with["source"], sets=made_with["set_"]).values()
+
+
+def test_every_report_setting_is_an_option_of_the_command():
+    """A setting of the report (an argument of build_report) is a field of ReportSettings with
+    a flag of shimmylab report, and a non-default value comes back through that flag."""
+    import dataclasses
+    import inspect
+
+    from shimmylab.report import ReportSettings, build_report
+
+    content = set(inspect.signature(build_report).parameters) - {"gear", "source_args",
+                                                                  "progress"}
+    names = [f.name for f in dataclasses.fields(ReportSettings)]
+    assert set(names) == content
+    other = {"required": 123.5, "uncertainty": "spec.toml", "points": 7, "map_speeds": 9,
+             "t_end": 2.5}
+    assert set(other) == set(names)
+    for name, value in other.items():
+        settings = ReportSettings(**{name: value})
+        args = settings.arguments()
+        assert args[0] == dataclasses.fields(ReportSettings)[names.index(name)].metadata["flag"]
+        parsed = _report_parser_params(["--out", "x.html", *args])
+        assert parsed[name] == value, name
+    assert ReportSettings().arguments() == []
+
+
 # ------------------------------------------------------------------ refusals
 @pytest.mark.parametrize("args, message", [
     (["--out", "r.txt"], "error: --out r.txt: unsupported file type (use .html or .htm)"),
@@ -232,6 +290,7 @@ def test_cli_stdout_names_the_numbers(report_file, page):
     (["--out", "r.html", "--set", "Csh=-1"], "error: xiao2025-table1 (with --set): parameter "
                                              "'Csh' = -1.0"),
     ([], "error: --out: an output file (.html) is required"),
+    (["--out", "r.html", "--t-end", "0"], "error: --t-end: must be greater than 0"),
 ])
 def test_bad_input_refused_and_nothing_written(args, message, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)

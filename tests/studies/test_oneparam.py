@@ -15,8 +15,10 @@ from shimmylab.studies.design import limit_value, margin
 from shimmylab.studies.maps import stability_map
 from shimmylab.studies.oneparam import (
     StudyAxis,
+    axis_critical_speed,
     coverage,
     curve_effect,
+    curve_extremes,
     map_axes,
     one_parameter,
     sensitivity,
@@ -297,9 +299,23 @@ def test_curve_effect_describes_the_whole_curve():
     assert curve_effect(x, 1 + x, "m", "Lg") == "rises"
     assert curve_effect(x, 2 - x, "m", "Lg") == "falls"
     hump = 1 - (x - 0.3) ** 2
-    assert curve_effect(x, hump, "m", "Lg") == "maximum 1.0 m/s at Lg = 0.3 m"
+    # unrefined, the extreme is a grid point and says so, with its grid step
+    assert curve_effect(x, hump, "m", "Lg") == \
+        "maximum 1.0 m/s at the grid point Lg = 0.3 m (grid step 0.1 m)"
     # the local slope at the left end is positive, the curve as a whole is not monotone
     assert curve_effect(x, np.where(x < 0.9, hump, np.nan), "m", "Lg").startswith("maximum")
+    # refined between the grid neighbours: the exact optimum of a hump off the grid
+    def shifted(p):
+        return 100 - 50 * (p - 0.337) ** 2
+
+    (e,) = curve_extremes(x, shifted(x), shifted)
+    assert e.kind == "maximum" and e.refined
+    assert e.at == pytest.approx(0.337, abs=1e-6) and e.critical_speed_m_s == pytest.approx(100)
+    assert curve_effect(x, shifted(x), "m", "Lg", extremes=[e]) == \
+        "maximum 100.0 m/s at Lg = 0.337 m"
+    # a dimensionless axis: no unit written (a trailing "-" reads as a minus sign)
+    assert curve_effect(x, shifted(x), "-", "zeta", extremes=[e]) == \
+        "maximum 100.0 m/s at zeta = 0.337"
 
 
 def test_coverage_says_where_the_data_stops():
@@ -310,6 +326,49 @@ def test_coverage_says_where_the_data_stops():
     assert coverage(x, np.where(x > 50, y, np.nan), 200.0, "N m s/rad", "Csh") == \
         "no crossing up to 200 m/s for Csh <= 50 N m s/rad and Csh >= 125 N m s/rad"
     assert coverage(x, 100 + x, 200.0, "N m s/rad", "Csh") == ""
+    assert coverage(x, y, 200.0, "-", "zeta") == "no crossing up to 200 m/s for zeta >= 125"
+
+
+@pytest.mark.parametrize("name", ["Ks", "H1"])
+def test_interior_maximum_is_refined_not_a_grid_point(table1, name):
+    """The Ks and H1 curves peak between grid points: the summary gives the peak, the same for
+    11 and 61 points, checked against a fine grid of the batch API around it."""
+    rows = {}
+    for count in (11, 61):
+        axis = next(a for a in study_axes(table1, count=count) if a.name == name)
+        (rows[count],) = summary_table(table1, [axis], [one_parameter(table1, axis)])
+    r = rows[11]
+    assert r.effect.startswith("maximum") and "grid point" not in r.effect
+    assert r.critical_speed_max_m_s == pytest.approx(rows[61].critical_speed_max_m_s, rel=1e-6)
+    assert r.critical_speed_max_at == pytest.approx(rows[61].critical_speed_max_at, rel=1e-4)
+    assert f"{r.critical_speed_max_m_s:.1f} m/s at {name} = {r.critical_speed_max_at:.4g}" \
+        in r.effect
+    # independent: a fine grid of the batch engine (gear.critical with arrays) around the peak
+    fine = np.linspace(0.97, 1.03, 1201) * r.critical_speed_max_at
+    moved = axis.params(table1, fine)
+    vcr = critical_speeds_table(table1, moved).critical_speed_m_s
+    k = int(np.nanargmax(vcr))
+    assert 0 < k < fine.size - 1  # the peak is inside the fine grid
+    assert r.critical_speed_max_m_s >= vcr[k] - 1e-9 * vcr[k]
+    assert r.critical_speed_max_m_s == pytest.approx(vcr[k], rel=1e-5)
+    assert abs(r.critical_speed_max_at - fine[k]) <= fine[1] - fine[0]
+    # and better than the best of the 11 grid points
+    grid = one_parameter(table1, axis).critical_speed.values
+    assert r.critical_speed_max_m_s > np.nanmax(grid)
+
+
+def test_extreme_next_to_a_gap_is_stated_as_a_grid_point(table1):
+    """Cs: the maximum's neighbour has no crossing, so it cannot be bracketed: the text says
+    it is a grid point and gives the step; the function it would refine is the study's."""
+    axis = next(a for a in study_axes(table1, count=11) if a.name == "Cs")
+    ds = one_parameter(table1, axis)
+    (r,) = summary_table(table1, [axis], [ds])
+    x, y = ds.Cs.values, ds.critical_speed.values
+    k = int(np.nanargmax(y))
+    assert not (np.isfinite(y[k - 1]) and np.isfinite(y[k + 1]))
+    assert f"at the grid point Cs = {x[k]:.4g} N s/m (grid step" in r.effect
+    f = axis_critical_speed(table1, axis, vmin=0.0, vmax=200.0)
+    assert f(float(x[k])) == pytest.approx(y[k], rel=1e-12)
 
 
 def test_study_summary_of_the_damper_states_where_it_stops(table1):

@@ -37,10 +37,12 @@ def report_cmd(source: SourceArg = None,
                    "--points", help="Points per study axis (as shimmylab study).")] = 61,
                map_speeds: Annotated[int, typer.Option(
                    "--map-speeds", help="Speeds per stability map (as shimmylab study).")] = 201,
+               t_end: Annotated[float, typer.Option(
+                   "--t-end", help="Duration of the time histories [s] (as shimmylab "
+                                   "simulate).")] = 5.0,
                quiet: Annotated[bool, typer.Option(
                    "--quiet", help="Do not name the stages on stderr.")] = False) -> None:
     """A design-review report: the gear, critical speeds, margin, design answers, studies."""
-    import shlex
     import time
 
     from shimmylab._io import atomic_path, check_suffix
@@ -50,6 +52,7 @@ def report_cmd(source: SourceArg = None,
         raise InputError("--out: an output file (.html) is required")
     check_suffix("--out", out, ".html", ".htm")
     check_number("--required", required, minimum=0.0, what="speed")
+    check_number("--t-end", t_end, minimum=0.0, what="duration")
     gear = _gear(source, set_, tire, option)
     start = time.perf_counter()
 
@@ -59,16 +62,12 @@ def report_cmd(source: SourceArg = None,
 
     # the report's margin is design.margin(speed=required): its speed is --required
     with flags({"required_speed": "--required", "required": "--required", "speed": "--required",
-                "points": "--points", "map_speeds": "--map-speeds"}):
+                "points": "--points", "map_speeds": "--map-speeds", "t_end": "--t-end"}):
         result = build_report(gear, required=required, uncertainty=uncertainty, points=points,
-                              map_speeds=map_speeds, source_args=source_arguments(gear),
-                              progress=stage)
-    argv = ["shimmylab", "report", *source_arguments(gear), "--out", out]
-    if required is not None:
-        argv += ["--required", repr(required)]
-    if uncertainty is not None:
-        argv += ["--uncertainty", uncertainty]
-    html = render_html(result, invocation=shlex.join(argv))
+                              map_speeds=map_speeds, t_end=t_end,
+                              source_args=source_arguments(gear), progress=stage)
+    # the header's command is the report's own settings (every option that changes it)
+    html = render_html(result, invocation=result.invocation(out))
     with atomic_path(out) as tmp:
         tmp.write_text(html, encoding="utf-8")
     crit = result.critical.critical_speed_m_s

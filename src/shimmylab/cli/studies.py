@@ -413,6 +413,8 @@ SUMMARY_COLUMNS = {
     "critical_speed_min_m_s": ("critical_speed_min", "m/s"),
     "critical_speed_max_m_s": ("critical_speed_max", "m/s"),
     "no_crossing": ("no_crossing", "-"), "note": ("note", "-"),
+    "critical_speed_min_at": ("critical_speed_min_at", "axis unit"),
+    "critical_speed_max_at": ("critical_speed_max_at", "axis unit"),
 }
 
 

@@ -16,11 +16,12 @@ import numpy as np
 import xarray as xr
 
 from shimmylab._io import base_attrs
+from shimmylab.errors import InputError
 from shimmylab.linear.stability import CriticalBatch, critical_speeds_batch, speed_range
 from shimmylab.models import Gear
 from shimmylab.results import DatasetResult
 
-__all__ = ["CriticalTable", "critical_speeds_table"]
+__all__ = ["CriticalTable", "critical_speeds_table", "table_shape"]
 
 
 @dataclass(frozen=True)
@@ -30,26 +31,75 @@ class CriticalTable(DatasetResult):
     Attributes
     ----------
     dataset : xarray.Dataset
-        Dimension ``config``; the varied parameters (SI units) and
+        A table: dimension ``config`` (one row per configuration, the input
+        arrays flattened in C order); the varied parameters (SI units) and
         ``critical_speed`` [m/s], ``critical_frequency`` [Hz] (NaN: no
         destabilizing crossing in the range), ``stable_at_vmin`` (bool),
-        ``n_crossings``; the gear and speed range in the attributes.
+        ``n_crossings``; the gear, speed range and ``input_shape`` in the
+        attributes.
     batch : CriticalBatch
-        Every crossing of every configuration (NaN-padded arrays).
+        Every crossing of every configuration (NaN-padded arrays, one row per
+        configuration).
+    shape : tuple of int
+        The shape of the input arrays (``(n,)`` for a table of ``n`` rows):
+        :attr:`critical_speed_m_s` and :attr:`critical_frequency_hz` have it.
     """
 
     dataset: xr.Dataset
     batch: CriticalBatch
+    shape: tuple[int, ...] = ()
+
+    def _shaped(self, name: str) -> np.ndarray:
+        values = self.dataset[name].values
+        return values.reshape(self.shape) if self.shape else values
 
     @property
     def critical_speed_m_s(self) -> np.ndarray:
-        """Lowest destabilizing crossing per configuration [m/s] (NaN if none)."""
-        return self.dataset["critical_speed"].values
+        """Lowest destabilizing crossing per configuration [m/s] (NaN if none), in the
+        input's shape."""
+        return self._shaped("critical_speed")
 
     @property
     def critical_frequency_hz(self) -> np.ndarray:
-        """Frequency at the critical speed [Hz] (NaN if none)."""
-        return self.dataset["critical_frequency"].values
+        """Frequency at the critical speed [Hz] (NaN if none), in the input's shape."""
+        return self._shaped("critical_frequency")
+
+
+def table_shape(values: Mapping[str, Any], *, where: str = "values"
+                ) -> tuple[dict[str, np.ndarray], tuple[int, ...]]:
+    """The arrays of a table of configurations and their one shape.
+
+    Parameters
+    ----------
+    values : mapping of str -> float or array_like
+        Parameter name -> a number or an array of numbers.
+    where : str
+        Named in error messages (the caller's argument).
+
+    Returns
+    -------
+    (dict of str -> ndarray, tuple of int)
+        The values as float arrays, and the shape every non-scalar one has
+        (``(1,)`` when all are scalars).
+
+    Raises
+    ------
+    InputError
+        A value that is not numbers, or arrays of different shapes (naming
+        each parameter and its shape).
+    """
+    arrays = {}
+    for name, v in dict(values).items():
+        try:
+            arrays[str(name)] = np.asarray(v, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"{where}: {name} must be a number or an array of numbers of one "
+                             f"shape (got {v!r:.60})") from None
+    shapes = {k: a.shape for k, a in arrays.items() if a.ndim}
+    if len(set(shapes.values())) > 1:
+        listed = ", ".join(f"{k} has shape {shape}" for k, shape in shapes.items())
+        raise InputError(f"{where}: {listed}: the arrays must have one shape (or be scalars)")
+    return arrays, next(iter(shapes.values()), (1,))
 
 
 def critical_speeds_table(gear: Gear, values: Mapping[str, Any], *,
@@ -63,7 +113,9 @@ def critical_speeds_table(gear: Gear, values: Mapping[str, Any], *,
         The base gear.
     values : mapping of str -> array_like, or pandas.DataFrame
         Parameter name -> values (SI units), arrays of one shape (scalars
-        broadcast); each row is one configuration.
+        broadcast); each element is one configuration. An N-D shape is kept
+        in :attr:`CriticalTable.shape` and the critical speeds and frequencies;
+        the dataset is the flat table (``config``, C order).
     vmin, vmax : float, optional
         Speed range [m/s]; unset ends from the model's default range.
     method : {"bialternate", "hurwitz", "general"}
@@ -76,8 +128,9 @@ def critical_speeds_table(gear: Gear, values: Mapping[str, Any], *,
     Raises
     ------
     InputError
-        An unknown parameter, a value out of its bounds (naming the row), or a
-        bad speed range.
+        An unknown parameter, a value out of its bounds (naming the row),
+        arrays of different shapes (naming the parameters and their shapes),
+        or a bad speed range.
 
     Examples
     --------
@@ -86,9 +139,12 @@ def critical_speeds_table(gear: Gear, values: Mapping[str, Any], *,
     >>> t = critical_speeds_table(load(), {"Csh": np.array([50.0, 100.0])})
     >>> np.round(t.critical_speed_m_s, 2)
     array([ 70.41, 151.61])
+    >>> critical_speeds_table(load(), {"Csh": np.full((2, 3), 80.0)}).critical_speed_m_s.shape
+    (2, 3)
     """
     vmin, vmax = speed_range(gear, vmin, vmax)
-    table = {str(k): np.asarray(v, dtype=float).ravel() for k, v in dict(values).items()}
+    arrays, shape = table_shape(values)  # refused by name, before any rule or engine sees it
+    table = {k: a.ravel() for k, a in arrays.items()}
     # the model's rules apply (the seed model's strut coefficients follow Lg and d)
     params = gear.model.Parameters.validate_batch(gear.dependent(table), where="values")
     size = next(iter(params.values())).size
@@ -113,5 +169,6 @@ def critical_speeds_table(gear: Gear, values: Mapping[str, Any], *,
     coords = {name: (dims, flat[name], {"units": units(name)}) for name in table}
     coords["config"] = (dims, np.arange(size), {})
     ds = xr.Dataset(data, coords=coords,
-                    attrs={**base_attrs(gear), "speed_range_m_s": [vmin, vmax], "method": method})
-    return CriticalTable(dataset=ds, batch=batch)
+                    attrs={**base_attrs(gear), "speed_range_m_s": [vmin, vmax], "method": method,
+                           "input_shape": list(shape)})
+    return CriticalTable(dataset=ds, batch=batch, shape=shape)

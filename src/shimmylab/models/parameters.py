@@ -170,12 +170,23 @@ class ParameterSet(BaseModel):
         for name in cls.required_names():
             if name not in values:
                 raise InputError(f"{where}: missing required parameter '{name}'")
+        given = {}
+        for name, v in values.items():
+            try:
+                given[name] = np.asarray(v, dtype=float)
+            except (TypeError, ValueError):
+                raise InputError(f"{where}: parameter '{name}' must be a number or an array "
+                                 f"of numbers (got {v!r:.60})") from None
         try:
-            arrays = dict(zip(values, np.broadcast_arrays(
-                *(np.asarray(v, dtype=float) for v in values.values())), strict=True))
-        except (TypeError, ValueError) as exc:
-            raise InputError(f"{where}: parameter arrays must be numbers of one shape ({exc})"
-                             ) from None
+            arrays = dict(zip(given, np.broadcast_arrays(*given.values()), strict=True))
+        except ValueError:  # name the parameters and shapes, not numpy's argument numbers
+            first: dict[tuple[int, ...], str] = {}
+            for name, a in given.items():
+                if a.ndim:
+                    first.setdefault(a.shape, name)
+            listed = ", ".join(f"{name} has shape {shape}" for shape, name in first.items())
+            raise InputError(f"{where}: {listed}: the arrays must have one shape (or be "
+                             "scalars)") from None
         for name, a in arrays.items():
             bad = ~np.isfinite(a)
             for meta in cls.model_fields[name].metadata:

@@ -13,7 +13,14 @@ helpers (:func:`describe_gear`, :func:`command`, :func:`gear_toml`) serve the
 explorer too. This layer sits above the facade and the figures.
 """
 
-from shimmylab.report.build import EmbeddedFigure, MapSummary, Report, TimeHistory, build_report
+from shimmylab.report.build import (
+    EmbeddedFigure,
+    MapSummary,
+    Report,
+    ReportSettings,
+    TimeHistory,
+    build_report,
+)
 from shimmylab.report.gear import (
     ConsistencyRow,
     DerivedRow,
@@ -27,6 +34,7 @@ from shimmylab.report.gear import (
 )
 from shimmylab.report.html import render_html
 
-__all__ = ["build_report", "render_html", "Report", "EmbeddedFigure", "TimeHistory",
-           "MapSummary", "describe_gear", "GearDescription", "ParameterRow", "DerivedRow",
-           "ConsistencyRow", "command", "source_arguments", "gear_toml", "number_text"]
+__all__ = ["build_report", "render_html", "Report", "ReportSettings", "EmbeddedFigure",
+           "TimeHistory", "MapSummary", "describe_gear", "GearDescription", "ParameterRow",
+           "DerivedRow", "ConsistencyRow", "command", "source_arguments", "gear_toml",
+           "number_text"]

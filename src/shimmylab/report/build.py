@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import io
 import math
+import shlex
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
@@ -51,7 +52,8 @@ from shimmylab.studies.design import (
 from shimmylab.studies.oneparam import StudySummary, run_study
 from shimmylab.studies.uncertainty import MonteCarloResult, load_spec, monte_carlo
 
-__all__ = ["EmbeddedFigure", "TimeHistory", "MapSummary", "Report", "build_report"]
+__all__ = ["EmbeddedFigure", "TimeHistory", "MapSummary", "ReportSettings", "Report",
+           "build_report"]
 
 #: defaults of ``shimmylab study`` (the report uses the same grids unless told otherwise)
 STUDY_POINTS, STUDY_MAP_SPEEDS = 61, 201
@@ -63,6 +65,62 @@ BELOW, ABOVE = 0.9, 1.1
 DPI = 110
 #: Monte Carlo samples per case of the uncertainty summary (the default of shimmylab uncertainty)
 UNCERTAINTY_SAMPLES = 4096
+
+
+def _flag(name: str) -> Any:
+    """Field metadata: the ``shimmylab report`` flag of a setting."""
+    return {"flag": name}
+
+
+@dataclass(frozen=True)
+class ReportSettings(Result):
+    """What a report was asked for: every option that changes its content.
+
+    Each field is one ``shimmylab report`` flag (its metadata ``flag``), so
+    :meth:`arguments` gives back the command line of any report: a new setting
+    is a new field here, and the header's "made by" line carries it.
+
+    Attributes
+    ----------
+    required : float or None
+        Required speed [m/s] (``--required``; None: not given).
+    uncertainty : str or None
+        Path of the uncertainty spec (``--uncertainty``; None: no summary).
+    points : int
+        Points per study axis (``--points``).
+    map_speeds : int
+        Speeds per stability map (``--map-speeds``).
+    t_end : float
+        Duration of the time histories [s] (``--t-end``).
+    """
+
+    required: float | None = field(default=None, metadata=_flag("--required"))
+    uncertainty: str | None = field(default=None, metadata=_flag("--uncertainty"))
+    points: int = field(default=STUDY_POINTS, metadata=_flag("--points"))
+    map_speeds: int = field(default=STUDY_MAP_SPEEDS, metadata=_flag("--map-speeds"))
+    t_end: float = field(default=T_END, metadata=_flag("--t-end"))
+
+    def arguments(self) -> list[str]:
+        """The ``shimmylab report`` arguments of every setting that differs from its default.
+
+        Returns
+        -------
+        list of str
+            Flag and value pairs, in field order (floats as ``repr``: read back exactly).
+
+        Examples
+        --------
+        >>> ReportSettings(required=120.0, points=11).arguments()
+        ['--required', '120.0', '--points', '11']
+        """
+        out: list[str] = []
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if value == f.default:
+                continue
+            text = repr(float(value)) if isinstance(value, float) else str(value)
+            out += [f.metadata["flag"], text]
+        return out
 
 
 @dataclass(frozen=True)
@@ -181,6 +239,8 @@ class Report(Result):
         shimmylab's version.
     elapsed_s : float
         Time to compute the report [s].
+    settings : ReportSettings
+        What the report was asked for (:meth:`invocation` is its command line).
     """
 
     gear: GearDescription
@@ -201,6 +261,26 @@ class Report(Result):
     figures: list[EmbeddedFigure] = field(repr=False)
     version: str = ""
     elapsed_s: float = math.nan
+    settings: ReportSettings = field(default_factory=ReportSettings)
+
+    def invocation(self, out: str) -> str:
+        """The ``shimmylab report`` command that makes this report again, as one shell line.
+
+        Built from :attr:`source_args` and :attr:`settings` (every setting that
+        differs from its default), so it carries every option that changed the content.
+
+        Parameters
+        ----------
+        out : str
+            The ``--out`` file.
+
+        Returns
+        -------
+        str
+            Quoted for a POSIX shell.
+        """
+        return shlex.join(["shimmylab", "report", *self.source_args, "--out", out,
+                           *self.settings.arguments()])
 
     def to_dict(self) -> dict[str, Any]:
         """The numbers as a JSON-ready dict (the figures left out)."""
@@ -285,6 +365,9 @@ def build_report(gear: Gear, *, required: float | None = None, uncertainty: str 
         if not lo < required <= hi:
             raise InputError(f"required: {required:g} m/s must lie in ({lo:g}, {hi:g}] m/s, "
                              "the speeds the uncertainty summary searches")
+    settings = ReportSettings(required=None if required is None else float(required),
+                              uncertainty=uncertainty, points=points, map_speeds=map_speeds,
+                              t_end=float(t_end))
     tell = progress or (lambda stage: None)
     g = _facade(gear)
     src = list(source_args) if source_args is not None else source_arguments(g)
@@ -426,4 +509,4 @@ def build_report(gear: Gear, *, required: float | None = None, uncertainty: str 
                   study=study.summary, maps=maps, time_histories=histories, uncertainty=unc,
                   uncertainty_markdown=unc_text, commands=commands, figures=figures,
                   version=getattr(shimmylab, "__version__", ""),
-                  elapsed_s=time.perf_counter() - start)
+                  elapsed_s=time.perf_counter() - start, settings=settings)

@@ -20,7 +20,7 @@ so that the study passes exactly through the given gear); under ``given`` only
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -47,7 +47,8 @@ from shimmylab.studies.sweeps import (
 )
 
 __all__ = ["StudyAxis", "study_axes", "map_axes", "rule_attrs", "one_parameter", "Sensitivity",
-           "sensitivity", "StudyRow", "summary_table", "curve_effect", "coverage",
+           "sensitivity", "StudyRow", "summary_table", "curve_effect", "coverage", "Extreme",
+           "curve_extremes", "refine_extreme", "axis_critical_speed",
            "StudySummary", "StudyResult", "run_study", "study_maps"]
 
 
@@ -347,9 +348,121 @@ def sensitivity(gear: Gear, axis: StudyAxis, *, vmin: float | None = None,
 
 #: relative change of the critical speed along a curve below which it counts as flat
 FLAT_TOLERANCE = 1e-3
+#: an interior extreme is refined to this fraction of the grid step around it (bounded Brent)
+EXTREME_XTOL = 1e-6
 
 
-def curve_effect(x: np.ndarray, y: np.ndarray, unit: str, name: str) -> str:
+def _with_unit(text: str, unit: str) -> str:
+    """``text unit``; a dimensionless unit ("-" or "") is not written (it reads as a minus)."""
+    return text if unit in ("", "-") else f"{text} {unit}"
+
+
+@dataclass(frozen=True)
+class Extreme:
+    """An interior maximum or minimum of the critical speed along a study axis.
+
+    Attributes
+    ----------
+    kind : {"maximum", "minimum"}
+    critical_speed_m_s : float
+        The critical speed there [m/s].
+    at : float
+        The axis value where it is (axis unit).
+    refined : bool
+        True: located by a bounded scalar search between the grid neighbours
+        (to :data:`EXTREME_XTOL` of their distance); False: the best grid point
+        (its neighbours lack a crossing, or no refinement was asked for).
+    step : float
+        The grid step at the point (larger of the two sides; axis unit).
+    """
+
+    kind: str
+    critical_speed_m_s: float
+    at: float
+    refined: bool
+    step: float
+
+    def text(self, name: str, unit: str) -> str:
+        """The extreme in words; a grid-limited one says so, with its grid step."""
+        where = _with_unit(f"{self.at:.4g}", unit)
+        if self.refined:
+            return f"{self.kind} {self.critical_speed_m_s:.1f} m/s at {name} = {where}"
+        return (f"{self.kind} {self.critical_speed_m_s:.1f} m/s at the grid point {name} = "
+                f"{where} (grid step {_with_unit(f'{self.step:.2g}', unit)})")
+
+
+def refine_extreme(f: Callable[[float], float], lo: float, hi: float, x0: float, y0: float, *,
+                   largest: bool) -> tuple[float, float]:
+    """The extreme of ``f`` on ``[lo, hi]``: bounded Brent (:func:`scipy.optimize.minimize_scalar`).
+
+    ``x0, y0``: the best grid point; it is returned if the search finds nothing
+    better (``f`` not unimodal there, or NaN: no crossing).
+
+    Parameters
+    ----------
+    f : callable
+        Axis value -> critical speed [m/s] (NaN: none).
+    lo, hi : float
+        The bracket (the grid neighbours of ``x0``).
+    x0, y0 : float
+        The best grid point and its critical speed.
+    largest : bool
+        Maximum (True) or minimum.
+
+    Returns
+    -------
+    (float, float)
+        Where, and the critical speed there.
+    """
+    from scipy.optimize import minimize_scalar
+
+    sign = -1.0 if largest else 1.0
+
+    def cost(p: float) -> float:
+        y = f(p)
+        return sign * y if np.isfinite(y) else np.inf
+
+    res = minimize_scalar(cost, bounds=(lo, hi), method="bounded",
+                          options={"xatol": EXTREME_XTOL * (hi - lo)})
+    y = f(float(res.x))
+    if np.isfinite(y) and sign * y < sign * y0:
+        return float(res.x), float(y)
+    return x0, y0
+
+
+def curve_extremes(x: np.ndarray, y: np.ndarray,
+                   refine: Callable[[float], float] | None = None) -> list[Extreme]:
+    """The interior maximum and minimum of a critical-speed curve (none at the ends).
+
+    Parameters
+    ----------
+    x, y : ndarray
+        Axis values and critical speeds [m/s] (NaN: no crossing).
+    refine : callable, optional
+        Axis value -> critical speed [m/s]: an extreme whose grid neighbours both
+        have a crossing is refined between them (:func:`refine_extreme`).
+        Without it (or without the neighbours) the extreme is the grid point's.
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    ok = np.flatnonzero(np.isfinite(y))
+    out = []
+    for kind, pick in (("maximum", np.argmax), ("minimum", np.argmin)):
+        j = int(pick(y[ok]))
+        if not 0 < j < ok.size - 1:  # at an end of the points that have a crossing
+            continue
+        k = int(ok[j])
+        step = float(max(x[k] - x[k - 1], x[k + 1] - x[k]))
+        at, v, refined = float(x[k]), float(y[k]), False
+        if refine is not None and np.isfinite(y[k - 1]) and np.isfinite(y[k + 1]):
+            at, v = refine_extreme(refine, float(x[k - 1]), float(x[k + 1]), at, v,
+                                   largest=kind == "maximum")
+            refined = True
+        out.append(Extreme(kind, v, at, refined, step))
+    return out
+
+
+def curve_effect(x: np.ndarray, y: np.ndarray, unit: str, name: str, *,
+                 extremes: Sequence[Extreme] | None = None) -> str:
     """What a critical-speed curve does over the whole range, in words.
 
     ``rises``/``falls`` (monotone within :data:`FLAT_TOLERANCE`), or where it
@@ -362,24 +475,21 @@ def curve_effect(x: np.ndarray, y: np.ndarray, unit: str, name: str) -> str:
         Axis values and critical speeds [m/s] (NaN: no crossing).
     unit, name : str
         The axis unit and name, for the text.
+    extremes : sequence of Extreme, optional
+        The interior extremes (:func:`curve_extremes`, refined); default: the
+        grid points', stated with their grid step.
     """
-    ok = np.isfinite(y)
-    x, y = np.asarray(x)[ok], np.asarray(y)[ok]
-    if y.size < 2:
+    ys = np.asarray(y)[np.isfinite(y)]
+    if ys.size < 2:
         return "n/a (fewer than two points with a crossing)"
-    scale = FLAT_TOLERANCE * max(float(np.max(np.abs(y))), 1e-300)
-    dy = np.diff(y)
+    scale = FLAT_TOLERANCE * max(float(np.max(np.abs(ys))), 1e-300)
+    dy = np.diff(ys)
     if np.all(dy >= -scale):
-        return "rises" if y[-1] - y[0] > scale else "flat"
+        return "rises" if ys[-1] - ys[0] > scale else "flat"
     if np.all(dy <= scale):
         return "falls"
-    k_max, k_min = int(np.argmax(y)), int(np.argmin(y))
-    parts = []
-    if 0 < k_max < y.size - 1:
-        parts.append(f"maximum {y[k_max]:.1f} m/s at {name} = {x[k_max]:.4g} {unit}")
-    if 0 < k_min < y.size - 1:
-        parts.append(f"minimum {y[k_min]:.1f} m/s at {name} = {x[k_min]:.4g} {unit}")
-    return "; ".join(parts) or "not monotone"
+    found = curve_extremes(x, y) if extremes is None else extremes
+    return "; ".join(e.text(name, unit) for e in found) or "not monotone"
 
 
 def coverage(x: np.ndarray, y: np.ndarray, vmax: float, unit: str, name: str) -> str:
@@ -392,7 +502,7 @@ def coverage(x: np.ndarray, y: np.ndarray, vmax: float, unit: str, name: str) ->
     vmax : float
         Top of the speed range searched [m/s].
     unit, name : str
-        The axis unit and name, for the text.
+        The axis unit and name, for the text (a dimensionless unit is not written).
     """
     none = ~np.isfinite(np.asarray(y))
     if not none.any():
@@ -412,12 +522,39 @@ def coverage(x: np.ndarray, y: np.ndarray, vmax: float, unit: str, name: str) ->
     texts = []
     for a, b in runs:
         if b == len(x) - 1 and a > 0:
-            texts.append(f"{name} >= {x[a]:.4g} {unit}")
+            texts.append(_with_unit(f"{name} >= {x[a]:.4g}", unit))
         elif a == 0 and b < len(x) - 1:
-            texts.append(f"{name} <= {x[b]:.4g} {unit}")
+            texts.append(_with_unit(f"{name} <= {x[b]:.4g}", unit))
         else:
-            texts.append(f"{name} = {x[a]:.4g} to {x[b]:.4g} {unit}")
+            texts.append(_with_unit(f"{name} = {x[a]:.4g} to {x[b]:.4g}", unit))
     return f"no crossing up to {vmax:g} m/s for " + " and ".join(texts)
+
+
+def axis_critical_speed(gear: Gear, axis: StudyAxis, *, vmin: float,
+                        vmax: float) -> Callable[[float], float]:
+    """The critical speed at one axis value, as a function (NaN: none, or unresolved).
+
+    The same route as :func:`one_parameter` (the model's rules, the batch engine).
+
+    Parameters
+    ----------
+    gear : Gear
+        The gear studied.
+    axis : StudyAxis
+        The axis.
+    vmin, vmax : float
+        Speed range [m/s].
+    """
+    base = gear.values()
+
+    def critical(p: float) -> float:
+        params = {**base, **axis.params(gear, np.array([float(p)]))}
+        with np.errstate(all="ignore"):
+            poly = gear.model.linear_coefficients(params, gear.options)
+            batch = critical_speeds_batch(poly, vmin=vmin, vmax=vmax, on_unresolved="flag")
+        return float(batch.critical_speed[0]) if batch.resolved[0] else float("nan")
+
+    return critical
 
 
 @dataclass(frozen=True)
@@ -443,7 +580,10 @@ class StudyRow(Result):
     range_start, range_stop : float
         The range studied.
     critical_speed_min_m_s, critical_speed_max_m_s : float
-        Extremes of the critical speed over the points that have one.
+        Extremes of the critical speed over the points that have one; an
+        interior extreme refined between its grid neighbours (:func:`curve_extremes`).
+    critical_speed_min_at, critical_speed_max_at : float
+        Where they are (axis unit; refined as the values).
     no_crossing : str
         Where there is no crossing up to vmax (:func:`coverage`; "" if everywhere).
     note : str
@@ -465,6 +605,8 @@ class StudyRow(Result):
     critical_speed_max_m_s: float
     no_crossing: str
     note: str
+    critical_speed_min_at: float = float("nan")
+    critical_speed_max_at: float = float("nan")
 
 
 def summary_table(gear: Gear, axes: Sequence[StudyAxis], studies: Sequence[xr.Dataset], *,
@@ -493,16 +635,30 @@ def summary_table(gear: Gear, axes: Sequence[StudyAxis], studies: Sequence[xr.Da
         x, crit = ds[axis.name].values, ds.critical_speed.values
         d = s.derivative
         some = bool(np.isfinite(crit).any())
+        # interior extremes refined between their grid neighbours (a grid point is not the
+        # optimum); the ends of the range are where the grid says
+        extremes = {e.kind: e for e in curve_extremes(
+            x, crit, axis_critical_speed(gear, axis, vmin=vmin, vmax=vmax))}
+        ends = {}
+        for kind, pick in (("maximum", np.nanargmax), ("minimum", np.nanargmin)):
+            if kind in extremes:
+                ends[kind] = (extremes[kind].critical_speed_m_s, extremes[kind].at)
+            elif some:
+                k = int(pick(crit))
+                ends[kind] = (float(crit[k]), float(x[k]))
+            else:
+                ends[kind] = (float("nan"), float("nan"))
         rows.append(StudyRow(
             parameter=axis.name, label=axis.label, unit=axis.unit, nominal=axis.nominal,
             critical_speed_m_s=s.critical_speed_m_s, dVcr_dp=d, elasticity=s.elasticity,
             direction="n/a" if not np.isfinite(d) else
                       ("raises" if d > 0 else "lowers") + " the critical speed",
-            effect=curve_effect(x, crit, axis.unit, axis.name),
+            effect=curve_effect(x, crit, axis.unit, axis.name,
+                                extremes=list(extremes.values())),
             range_start=axis.start, range_stop=axis.stop,
-            critical_speed_min_m_s=float(np.nanmin(crit)) if some else float("nan"),
-            critical_speed_max_m_s=float(np.nanmax(crit)) if some else float("nan"),
-            no_crossing=coverage(x, crit, vmax, axis.unit, axis.name), note=axis.note))
+            critical_speed_min_m_s=ends["minimum"][0], critical_speed_max_m_s=ends["maximum"][0],
+            no_crossing=coverage(x, crit, vmax, axis.unit, axis.name), note=axis.note,
+            critical_speed_min_at=ends["minimum"][1], critical_speed_max_at=ends["maximum"][1]))
     return rows
 
 
