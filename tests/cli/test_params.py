@@ -229,3 +229,114 @@ def test_template_without_a_preset_marks_every_value_to_give(tmp_path):
     for name, p in zip(required, problems, strict=True):
         assert p.message.startswith(f"parameter '{name}' = nan: must be a finite number")
         assert p.line == _line(text, f"{name} = nan")
+
+
+# -- values the equations do not use under the gear's options --------------------------------
+def _coulomb_file(capsys, tmp_path):
+    _, text, _ = cli(capsys, "params", "template", "xiao2025")
+    path = tmp_path / "coulomb.toml"
+    path.write_text(text.replace('damper = "linear"', 'damper = "coulomb"')
+                    .replace("# Tc = ", "Tc = "))
+    return path
+
+
+def test_a_damper_coefficient_the_damper_law_does_not_use_is_noted(capsys):
+    import json
+
+    quad = ["--option", "damper=quadratic", "--set", "Cq=50"]
+    runs = [cli(capsys, "critical", *quad, "--set", f"Csh={c}") for c in (0, 100, 1000)]
+    assert all(code == 0 for code, _, _ in runs)
+    assert runs[0][1] == runs[1][1] == runs[2][1]  # Csh has no effect: the same answer
+    for _, _, err in runs:
+        assert err.count("\n") == 1 and err.startswith("note: ")
+        assert "Csh (--set)" in err and "damper quadratic" in err and "Cq" not in err
+    # --json: stdout stays one JSON object, the note goes to stderr
+    code, out, err = cli(capsys, "critical", *quad, "--set", "Csh=0", "--json")
+    assert code == 0 and json.loads(out)["critical_speed_m_s"] > 0 and "Csh" in err
+    code, out, err = cli(capsys, "eig", "--speed", "50", *quad, "--set", "Csh=0", "--json")
+    assert code == 0 and json.loads(out) and "Csh (--set)" in err
+    sim = [cli(capsys, "simulate", *quad, "--set", f"Csh={c}", "--speed", "100", "--t-end",
+               "0.2", "--json", "--quiet") for c in (0, 1000)]
+    assert sim[0][0] == sim[1][0] == 0 and json.loads(sim[0][1]) == json.loads(sim[1][1])
+    assert all("Csh (--set)" in err and err.count("\n") == 1 for _, _, err in sim)
+    # under the linear damper Csh is used: it changes the answer, and no note
+    lin = [cli(capsys, "critical", "--set", f"Csh={c}") for c in (0, 1000)]
+    assert lin[0][1] != lin[1][1] and lin[0][2] == lin[1][2] == ""
+    # nor for the preset's own values, or a --set the equations use
+    code, _, err = cli(capsys, "critical", *quad)
+    assert code == 0 and err == ""
+
+
+def test_a_set_value_no_option_uses_is_noted_too(capsys):
+    code, out, err = cli(capsys, "critical", "--set", "zeta=0.3")  # Cs, Ctheta given: no use
+    assert code == 0 and "zeta (--set)" in err and "the default options" in err
+    assert out == cli(capsys, "critical")[1]
+
+
+def test_a_gear_file_names_what_its_options_leave_unused(capsys, tmp_path):
+    import json
+
+    path = _coulomb_file(capsys, tmp_path)
+    code, out, err = cli(capsys, "critical", str(path))
+    assert code == 0 and err.count("\n") == 1 and err.startswith("note: ")
+    # Csh, which the linear damper would use; not H or zeta, which no option uses
+    named = err.split(": ", 2)[2]
+    assert named.startswith("Csh;") and "zeta" not in err and "H" not in named
+    code, out, err = cli(capsys, "params", "check", str(path))
+    assert code == 0 and err == ""
+    assert out.splitlines()[-1] == "not used by the equations: zeta, H, Csh"
+    code, out, err = cli(capsys, "params", "show", str(path))
+    assert code == 0 and err == ""
+    row = next(ln for ln in out.splitlines() if ln.startswith("| Csh "))
+    assert "not used by the equations" in row
+    code, out, _ = cli(capsys, "params", "show", str(path), "--json")
+    given = json.loads(out)["given"]
+    assert given["Csh"]["used_by_equations"] is False and given["Tc"]["used_by_equations"]
+    # the same file with the linear damper: Csh used, and nothing to note
+    code, out, err = cli(capsys, "critical", str(path), "--option", "damper=linear")
+    assert code == 0 and "Csh" not in err
+
+
+def test_show_lists_values_moved_by_the_strut_rule_apart(capsys):
+    import json
+
+    base = load_source("xiao2025-table1")
+    gear = load_source("xiao2025-table1", sets=["Lg=1.0"])
+    moved = {k for k, v in gear.values().items() if k != "Lg" and v != base.values()[k]}
+    assert moved == {"Ks", "Cs", "Ktheta", "Ctheta"}
+    code, out, err = cli(capsys, "params", "show", "--set", "Lg=1.0")
+    assert code == 0 and err == ""
+    lines = out.splitlines()
+    assert f"rule: {gear.rules()['strut']}" in lines
+    start = lines.index("moved by the rules (--set changed what they follow)")
+    assert lines.index("given") < start
+    given_rows = {ln.split("|")[1].strip() for ln in lines[lines.index("given"):start]
+                  if ln.startswith("| ")}
+    assert "Lg" in given_rows and not moved & given_rows
+    end = lines.index("derived")
+    rows = {cells[0]: cells for cells in ([c.strip() for c in ln.split("|")[1:-1]]
+                                          for ln in lines[start:end] if ln.startswith("| "))}
+    assert set(rows) - {"name"} == moved
+    for k in moved:
+        # eqs. 7-10 at twice the strut height: Ks / 8, Ktheta / 2, Cs and Ctheta by their roots
+        factor = {"Ks": 1 / 8, "Ktheta": 1 / 2, "Cs": 8 ** -0.5, "Ctheta": 2 ** -0.5}[k]
+        assert gear.values()[k] == pytest.approx(base.values()[k] * factor, rel=1e-12)
+        assert float(rows[k][1]) == pytest.approx(gear.values()[k], rel=1e-5)
+        assert rows[k][4] == (f"moved by rule strut = geometry from Lg; xiao2025-table1 gives "
+                              f"{base.values()[k]:.6g}")
+    code, out, _ = cli(capsys, "params", "show", "--set", "Lg=1.0", "--json")
+    shown = json.loads(out)
+    assert shown["rules"] == gear.rules()
+    assert set(shown["moved_by_rules"]) == moved and not moved & set(shown["given"])
+    for k in moved:
+        entry = shown["moved_by_rules"][k]
+        assert entry["value"] == gear.values()[k] and entry["source_value"] == base.values()[k]
+        assert entry["rule"] == ["strut"] and entry["from"] == ["Lg"] and not entry["set"]
+    # strut = given: nothing moves; a --set that moves nothing: nothing moved either
+    for sets, options in ((["Lg=1.0"], {"strut": "given"}), (["Csh=1"], {})):
+        args = [a for s in sets for a in ("--set", s)] + [
+            a for k, v in options.items() for a in ("--option", f"{k}={v}")]
+        code, out, _ = cli(capsys, "params", "show", *args, "--json")
+        shown = json.loads(out)
+        assert shown["moved_by_rules"] == {} and len(shown["given"]) == len(base.values())
+        assert shown["rules"] == load_source(sets=sets, options=options).rules()

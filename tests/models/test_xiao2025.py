@@ -195,3 +195,78 @@ def test_rule_names_the_derived_constants(table1):
     text = table1.rules()["strut"]
     assert text.startswith("strut = geometry")
     assert "E = 1.109e+09 Pa" in text and "G = 2.75e+08 Pa" in text
+
+
+# -- which parameters the equations use, under the options (Model.used_parameters) ----------
+def _field_changes(gear, name, rng):
+    """Brute force, another route: does changing ``name`` change E^-1 F at random states?"""
+    model = gear.model
+    x = rng.normal(scale=0.05, size=(len(model.state_names), 6))
+    v, ug = rng.uniform(5, 80, 6), rng.normal(scale=0.1, size=6)
+    value = gear.values()[name]
+    f0 = model.field_function(gear.values(), gear.options)(x, v, ug)
+    for new in (value * 1.5 + 0.5, value * 0.5 + 0.25):
+        try:
+            changed = gear.dependent({name: new})
+        except InputError:
+            changed = {**gear.values(), name: new}
+        if not np.array_equal(model.field_function(changed, gear.options)(x, v, ug), f0):
+            return True
+    return False
+
+
+XIAO_CASES = [
+    ({}, [], {"H", "zeta"}),
+    ({"damper": "quadratic"}, ["Cq=50"], {"H", "zeta", "Csh"}),
+    ({"damper": "coulomb"}, ["Tc=1"], {"H", "zeta", "Csh"}),
+    ({"damper": "freeplay"}, ["b=0.01"], {"H", "zeta"}),
+    ({"damper": "linear"}, ["Cq=50", "Tc=1"], {"H", "zeta", "Cq", "Tc"}),
+    ({"strut": "given"}, [], {"H", "zeta", "d"}),
+    ({"force": "saturated"}, ["Fmax=2000"], {"H", "zeta"}),
+    ({"tire": "stretched-string"}, [], {"H", "zeta"}),
+    ({}, ["E=2.1e11", "G=8.1e10"], {"H", "Ks", "Cs", "Ktheta", "Ctheta"}),
+]
+
+
+@pytest.mark.parametrize(("options", "sets", "unused"), XIAO_CASES)
+def test_used_parameters_follow_the_options(options, sets, unused, rng):
+    gear = load_source(sets=sets, options=options)
+    used = gear.model.used_parameters(gear.values(), gear.options)
+    assert set(gear.values()) - used == unused
+    # the other route: an unused parameter changes nothing, a used one the vector field
+    for name in gear.values():
+        if name != "H":  # H is not in the vector field, by declaration (used=False)
+            assert _field_changes(gear, name, rng) == (name in used), name
+
+
+def test_used_parameters_of_every_preset_and_option_agree_with_the_vector_field(rng):
+    from shimmylab.models import preset_names
+
+    for preset in preset_names():
+        gear = load_source(preset)
+        model = gear.model
+        for option, allowed in model.options.items():
+            for value in allowed:
+                try:
+                    g = load_source(preset, options={option: value})
+                except InputError:  # an option that needs a parameter the preset lacks
+                    continue
+                used = model.used_parameters(g.values(), g.options)
+                for name in g.values():
+                    if name not in used:  # never a parameter that does have an effect
+                        assert not _field_changes(g, name, rng), (preset, option, value, name)
+                    elif _field_changes(g, name, rng):
+                        continue
+                    else:  # used, no effect here: a term times a zero value (Table 2:
+                        # K1 = C1 = 0, Keff = K1 (H1/Lg)^2 = 0 whatever H1, Lg); not zero, it has
+                        generic = g.with_values(**{k: 1.0 for k, v in g.values().items()
+                                                   if v == 0})
+                        assert _field_changes(generic, name, rng), (preset, option, value, name)
+
+
+def test_used_quantities_drop_the_damper_law_not_chosen():
+    model = Xiao2025()
+    assert "Csh" in model.used_quantities({"damper": "linear"})
+    assert "Csh" not in model.used_quantities({"damper": "quadratic"})
+    assert "Cq" in model.used_quantities({"damper": "quadratic"})
+    assert {"Cq", "Tc", "b", "Fmax"}.isdisjoint(model.used_quantities({}))

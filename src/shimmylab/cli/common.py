@@ -71,7 +71,7 @@ def _console() -> Console:
 
 
 def _gear(source: str | None, sets: list[str] | None, tire: str | None,
-          option: list[str] | None) -> Gear:
+          option: list[str] | None, *, note_unused: bool = True) -> Gear:
     pairs = [parse_assignment(text, option="--option") for text in option or []]
     _once("--option", [name for name, _ in pairs])
     _once("--set", [parse_assignment(text, option="--set")[0] for text in sets or []])
@@ -81,7 +81,49 @@ def _gear(source: str | None, sets: list[str] | None, tire: str | None,
             raise InputError(f"--tire {tire}: contradicts --option tire={options['tire']}; "
                              "give one")
         options["tire"] = tire
-    return load_source(source, sets=sets or [], options=options)
+    gear = load_source(source, sets=sets or [], options=options)
+    if note_unused and (note := unused_note(gear)):
+        print(note, file=sys.stderr)
+    return gear
+
+
+def unused_note(gear: Gear) -> str | None:
+    """``note: ...`` naming the values the user gave that the gear's equations do not use.
+
+    Given: set with ``--set``, or (a gear file) a value that the equations
+    would use with one option changed (``Csh`` under ``damper = quadratic``,
+    ``Cq`` under ``damper = linear``): a file carries every required parameter,
+    so what no option uses (``H``; ``zeta`` without ``E`` and ``G``) is not
+    named for it. A note, not an error: the value is valid, and used under
+    other options.
+    """
+    from shimmylab.models import preset_names
+
+    model, values = gear.model, gear.values()
+    if not gear.overrides and gear.source in preset_names():
+        return None
+    used = model.used_parameters(values, gear.options)
+    unused = [n for n in values if n not in used]
+    in_file = [n for n in unused if n not in gear.overrides]
+    if in_file and gear.source not in preset_names():
+        elsewhere: set[str] = set()
+        for name, allowed in model.options.items():
+            for value in allowed:
+                if value != gear.options.get(name):
+                    elsewhere |= model.used_parameters(values, {**gear.options, name: value})
+        in_file = [n for n in in_file if n in elsewhere]
+    else:
+        in_file = []
+    named = [f"{n} (--set)" if n in gear.overrides else n for n in unused
+             if n in gear.overrides or n in in_file]
+    if not named:
+        return None
+    defaults = {name: allowed[0] for name, allowed in model.options.items()}
+    changed = ", ".join(f"{k} {v}" for k, v in gear.options.items() if defaults.get(k) != v)
+    return (f"note: not used by the equations of model {model.name} with "
+            f"{'options ' + changed if changed else 'the default options'} and these values: "
+            f"{', '.join(named)}; {'its value has' if len(named) == 1 else 'their values have'}"
+            " no effect")
 
 
 def _once(option: str, names: list[str]) -> None:

@@ -30,6 +30,7 @@ from shimmylab.cli.common import (
     save_figure,
 )
 from shimmylab.errors import InputError
+from shimmylab.models import Gear
 
 #: typer's default of a required option (``...``), typed so that a float parameter takes it
 REQUIRED: Any = ...
@@ -133,22 +134,61 @@ def eig(source: SourceArg = None,
             console.print(shape)
 
 
+def _moved_by_rules(gear: Gear, source: str | None, tire: str | None,
+                    option: list[str] | None) -> dict[str, dict[str, Any]]:
+    """The values the model's rules moved when ``--set`` changed others.
+
+    name -> ``{"source_value", "rule", "from"}``: the source's own value, the
+    rules in force (``gear.rules()`` names) and the ``--set`` names whose change
+    alone moves it.
+    """
+    if not gear.overrides:
+        return {}
+    base = _gear(source, None, tire, option, note_unused=False).values()
+    values, model = gear.values(), gear.model
+    moved = [k for k, v in values.items() if k not in gear.overrides and base.get(k) != v]
+    triggers: dict[str, list[str]] = {k: [] for k in moved}
+    for name, value in gear.overrides.items():
+        try:
+            alone = model.dependent_values(base, {name: value}, gear.options)
+        except InputError:
+            continue
+        for k in moved:
+            if alone.get(k) != base.get(k):
+                triggers[k].append(name)
+    rules = list(gear.rules())
+    return {k: {"source_value": base.get(k), "rule": rules, "from": triggers[k]}
+            for k in moved}
+
+
 @params_app.command("show")
 def params_show(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = None,
                 option: OptionOpt = None,
                 json_: JsonOpt = False) -> None:
-    """Given and derived values with units; assumed values and inconsistencies marked."""
-    gear = _gear(source, set_, tire, option)
+    """Given and derived values with units; assumed, moved and unused values marked.
+
+    Values that a model's rule moved because --set changed others (the strut
+    coefficients following Lg and d) are listed apart, with the rule; a value
+    the equations do not use under the gear's options is marked.
+    """
+    gear = _gear(source, set_, tire, option, note_unused=False)
     model, values = gear.model, gear.values()
     derived = model.derived(values)
     checks = model.consistency(values)
+    used = model.used_parameters(values, gear.options)
+    moved = _moved_by_rules(gear, source, tire, option)
+    rules = gear.rules()
+
+    def entry(k: str, v: float) -> dict[str, Any]:
+        return {"value": v, "unit": model.Parameters.unit(k), "assumed": gear.assumed.get(k),
+                "set": k in gear.overrides, "used_by_equations": k in used}
+
     if json_:
         print(json.dumps({
             "model": model.name, "source": gear.source, "options": gear.options,
-            "given": {k: {"value": v, "unit": model.Parameters.unit(k),
-                          "assumed": gear.assumed.get(k), "set": k in gear.overrides,
-                          "used_by_equations": model.Parameters.used(k)}
-                      for k, v in values.items()},
+            "rules": rules,
+            "given": {k: entry(k, v) for k, v in values.items() if k not in moved},
+            "moved_by_rules": {k: {**entry(k, values[k]), **how} for k, how in moved.items()},
             "derived": {k: {"value": float(v), "unit": u, "formula": how}
                         for k, (v, u, how) in derived.items()},
             "consistency": [{"name": n, "given": float(a), "formula_value": float(b),
@@ -159,17 +199,34 @@ def params_show(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = N
     console.print(f"{gear.title or gear.source}  [model {model.name}, {_options(gear)}]")
     if gear.reference:
         console.print(f"reference: {gear.reference}")
-    table = Table(title="given", box=box.MARKDOWN, title_justify="left")
-    for col in ("name", "value", "unit", "meaning", "note"):
-        table.add_column(col, justify="right" if col == "value" else "left")
-    for name, value in values.items():
-        notes = ["set on command line" if name in gear.overrides else
-                 f"assumed: {gear.assumed[name]}" if name in gear.assumed else "",
-                 "" if model.Parameters.used(name) else "not used by the equations"]
-        note = "; ".join(n for n in notes if n)
-        table.add_row(name, f"{value:.6g}", model.Parameters.unit(name),
-                      model.Parameters.description(name), note)
-    console.print(table)
+    for text in rules.values():
+        console.print(f"rule: {text}")
+
+    def parameter_table(title: str, names: list[str], note_of) -> Table:
+        table = Table(title=title, box=box.MARKDOWN, title_justify="left")
+        for col in ("name", "value", "unit", "meaning", "note"):
+            table.add_column(col, justify="right" if col == "value" else "left")
+        for name in names:
+            notes = [note_of(name), "" if name in used else "not used by the equations"]
+            table.add_row(name, f"{values[name]:.6g}", model.Parameters.unit(name),
+                          model.Parameters.description(name), "; ".join(n for n in notes if n))
+        return table
+
+    console.print(parameter_table(
+        "given", [k for k in values if k not in moved],
+        lambda k: "set on command line" if k in gear.overrides else
+        f"assumed: {gear.assumed[k]}" if k in gear.assumed else ""))
+    if moved:
+        def moved_note(k: str) -> str:
+            m = moved[k]
+            # a rule's line starts with its setting ("strut = geometry: ...")
+            rule = (f"rule {', '.join(rules[r].split(':')[0] for r in m['rule'])}"
+                    if m["rule"] else "the model's rules")
+            after = f" from {', '.join(m['from'])}" if m["from"] else ""
+            return f"moved by {rule}{after}; {gear.source} gives {m['source_value']:.6g}"
+
+        console.print(parameter_table("moved by the rules (--set changed what they follow)",
+                                      list(moved), moved_note))
     table = Table(title="derived", box=box.MARKDOWN, title_justify="left")
     for col in ("name", "value", "unit", "from"):
         table.add_column(col, justify="right" if col == "value" else "left")
@@ -236,7 +293,8 @@ def params_check(file: Annotated[str, typer.Argument(
             print(f"error: {where}: {p.message}", file=sys.stderr)
         raise typer.Exit(2)
     assert gear is not None
-    unused = [n for n in gear.values() if not gear.model.Parameters.used(n)]
+    used = gear.model.used_parameters(gear.values(), gear.options)
+    unused = [n for n in gear.values() if n not in used]
     print(f"{file}: a valid gear for model {gear.model.name} ({len(gear.values())} "
           f"parameters; {_options(gear)})")
     if unused:

@@ -250,6 +250,12 @@ class _Entries:
                          for e in self.func(*values)], axis=-1)
 
 
+def _differs(a: Any, b: Any) -> bool:
+    """Whether two values (floats or arrays, broadcast) differ anywhere; NaN equals NaN."""
+    x, y = np.broadcast_arrays(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+    return not np.array_equal(x, y, equal_nan=True)
+
+
 def _lambdify(symbols: list[sp.Symbol], exprs: Any, cse: bool = True) -> Callable:
     """The function ``sympy.lambdify`` generates (numpy), before :mod:`.cache` keeps it."""
     return sp.lambdify(symbols, exprs, modules="numpy", cse=cse)
@@ -586,6 +592,73 @@ class Model(ABC):
         return SystemInfo(states=tuple(meta["states"]), speed=str(meta["speed"]),
                           quantities=tuple(meta["quantities"]),
                           equilibrium=tuple(meta["equilibrium"]), ground=bool(meta["ground"]))
+
+    def used_quantities(self, options: Mapping[str, str]) -> frozenset[str]:
+        """The quantities the equations for ``options`` contain (free symbols of E and F).
+
+        A declared quantity may drop out under some options (the seed model's
+        ``Csh`` under ``damper = quadratic``). Cached on disk like the compiled
+        functions: no SymPy on a warm start.
+
+        Parameters
+        ----------
+        options : mapping of str to str
+            Option name -> value.
+        """
+        def build(system: SymbolicSystem) -> tuple[dict[str, Any], dict[str, Callable]]:
+            present = {s.name for s in system.mass.free_symbols | system.force.free_symbols}
+            return {"quantities": [q.name for q in system.quantities if q.name in present]}, {}
+
+        meta, _ = self._compiled_entry("used", options, build)
+        return frozenset(meta["quantities"])
+
+    def used_parameters(self, p: Mapping[str, Any], options: Mapping[str, str]
+                        ) -> frozenset[str]:
+        """The parameters of ``p`` that the equations for ``options`` use, at these values.
+
+        Computed, not declared: a parameter is used if changing it (to NaN, and
+        to another number) changes a quantity the equations contain
+        (:meth:`used_quantities`), directly or through the model's rules
+        (:meth:`dependent_values`: a strut diameter that moves the strut
+        stiffness is used). A parameter declared ``used=False`` (:func:`param`)
+        is never used. When the answer cannot be told (the model's functions
+        raise), the parameter counts as used.
+
+        Parameters
+        ----------
+        p : mapping of str to float
+            Parameter name -> value (SI units), one parameter set.
+        options : mapping of str to str
+            Option name -> value.
+
+        Returns
+        -------
+        frozenset of str
+            Names of ``p`` (those with a value) that the equations use.
+        """
+        wanted = self.used_quantities(options)
+        values = {k: v for k, v in p.items() if v is not None}
+        used = set()
+        with np.errstate(all="ignore"):
+            base = self.quantities(values)
+            for name, value in values.items():
+                if not self.Parameters.used(name):
+                    continue
+                v = float(value)
+                trial = np.array([np.nan, v + 0.5 * abs(v) + 0.5])
+                try:
+                    moved = self.dependent_values(values, {name: trial}, options)
+                except (InputError, ValueError, ArithmeticError):
+                    # a rule that refuses the change (a coefficient E and G replace): the
+                    # equations' own dependence is the question
+                    moved = {**values, name: trial}
+                try:
+                    q = self.quantities(moved)
+                    if any(_differs(q[k], base[k]) for k in wanted):
+                        used.add(name)
+                except Exception:  # noqa: BLE001 - cannot tell: say used, never hide one
+                    used.add(name)
+        return frozenset(used)
 
     def quantity_values(self, params: Mapping[str, Any],
                         options: Mapping[str, str]) -> tuple[list[np.ndarray], int]:

@@ -154,6 +154,7 @@ def describe_gear(gear: Gear) -> GearDescription:
         The same values as ``shimmylab params show --json`` for the gear.
     """
     model, values = gear.model, gear.values()
+    used = model.used_parameters(values, gear.options)  # under the gear's options
     rows = []
     for name in model.Parameters.names():
         value = values.get(name)
@@ -167,7 +168,8 @@ def describe_gear(gear: Gear) -> GearDescription:
             prov, note = GIVEN, ""
         rows.append(ParameterRow(name, None if value is None else float(value),
                                  model.Parameters.unit(name), model.Parameters.description(name),
-                                 prov, note, model.Parameters.used(name)))
+                                 prov, note, name in used if value is not None
+                                 else model.Parameters.used(name)))
     derived = [DerivedRow(n, float(v), u, how) for n, (v, u, how) in model.derived(values).items()]
     checks = [ConsistencyRow(n, float(a), float(b), float(a) / float(b) if b else math.nan, how)
               for n, a, b, how in model.consistency(values)]
