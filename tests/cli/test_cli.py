@@ -218,7 +218,8 @@ def test_map_cli(capsys, tmp_path):
     rows = list(csv.DictReader(bnd.open()))
     assert rows and list(rows[0]) == ["curve [-]", "kind [-]", "mode [-]", "closed [-]",
                                       "V [m/s]", "Csh [N m s/rad]", "frequency [Hz]",
-                                      "l1 [-]", "criticality [-]", "inside_unstable [-]"]
+                                      "l1 [state-scaled]", "criticality [-]",
+                                      "inside_unstable [-]"]
     assert fig.read_bytes()[:4] == b"\x89PNG"
 
 
@@ -398,3 +399,18 @@ def test_the_headline_says_when_the_gear_is_unstable_at_vmin(capsys):
     assert "UNSTABLE already just above vmin = 0 m/s, and at every speed up to 200 m/s" in out
     assert run(["critical"]) == 0
     assert "UNSTABLE" not in capsys.readouterr().out
+
+
+def test_a_grid_axis_the_equations_do_not_use_is_noted(capsys, tmp_path):
+    """Csh under damper = quadratic: a flat sweep, said on stderr (the CSV is the proof)."""
+    out = tmp_path / "s.csv"
+    base = ["--option", "damper=quadratic", "--set", "Cq=50", "--quiet"]
+    code, _, err = cli(capsys, "sweep", *base, "--grid", "Csh=0:100:3", "--out", str(out))
+    assert code == 0
+    assert "note: --grid Csh: not used by the equations of model xiao2025 with options " \
+           "damper quadratic; nothing changes along this axis" in err
+    with open(out, newline="") as f:
+        speeds = {row["critical_speed [m/s]"] for row in csv.DictReader(f)}
+    assert len(speeds) == 1
+    code, _, err = cli(capsys, "sweep", "--quiet", "--grid", "Csh=0:100:3", "--out", str(out))
+    assert code == 0 and "nothing changes along" not in err

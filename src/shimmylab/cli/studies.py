@@ -71,6 +71,7 @@ def sweep_cmd(source: SourceArg = None,
     gear = _gear(source, set_, tire, option)
     axes = [parse_grid(g, gear.model.Parameters.names()) for g in grid]
     _check_not_set(gear, axes)
+    _note_unused_axes(gear, [a.name for a in axes])
     with progress_bar(quiet) as progress, executor(scheduler=scheduler, workers=workers) \
             as runner:
         ds = sweep(gear, axes, vmin=vmin, vmax=vmax, chunk=chunk, out=out, runner=runner,
@@ -148,7 +149,23 @@ def _axes_from_grid(gear: Gear, grid: list[str] | None):
     names = [SPEED, *gear.model.Parameters.names()]
     axes = [parse_grid(g, names) for g in grid or []]
     _check_not_set(gear, axes)
+    _note_unused_axes(gear, [a.name for a in axes if a.name != SPEED])
     return axes
+
+
+def _note_unused_axes(gear: Gear, names: list[str]) -> None:
+    """A note (stderr) for an axis the gear's equations do not use: its results are flat."""
+    if not names:
+        return
+    model = gear.model
+    used = model.used_parameters(gear.values(), gear.options)
+    defaults = {name: allowed[0] for name, allowed in model.options.items()}
+    changed = ", ".join(f"{k} {v}" for k, v in gear.options.items() if defaults.get(k) != v)
+    for name in names:
+        if name not in used:
+            print(f"note: --grid {name}: not used by the equations of model {model.name} with "
+                  f"{'options ' + changed if changed else 'the default options'}; nothing "
+                  "changes along this axis", file=sys.stderr)
 
 
 def _check_not_set(gear: Gear, axes) -> None:
