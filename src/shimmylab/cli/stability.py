@@ -30,7 +30,6 @@ from shimmylab.cli.common import (
     save_figure,
 )
 from shimmylab.errors import InputError
-from shimmylab.models import Gear
 
 #: typer's default of a required option (``...``), typed so that a float parameter takes it
 REQUIRED: Any = ...
@@ -134,33 +133,6 @@ def eig(source: SourceArg = None,
             console.print(shape)
 
 
-def _moved_by_rules(gear: Gear, source: str | None, tire: str | None,
-                    option: list[str] | None) -> dict[str, dict[str, Any]]:
-    """The values the model's rules moved when ``--set`` changed others.
-
-    name -> ``{"source_value", "rule", "from"}``: the source's own value, the
-    rules in force (``gear.rules()`` names) and the ``--set`` names whose change
-    alone moves it.
-    """
-    if not gear.overrides:
-        return {}
-    base = _gear(source, None, tire, option, note_unused=False).values()
-    values, model = gear.values(), gear.model
-    moved = [k for k, v in values.items() if k not in gear.overrides and base.get(k) != v]
-    triggers: dict[str, list[str]] = {k: [] for k in moved}
-    for name, value in gear.overrides.items():
-        try:
-            alone = model.dependent_values(base, {name: value}, gear.options)
-        except InputError:
-            continue
-        for k in moved:
-            if alone.get(k) != base.get(k):
-                triggers[k].append(name)
-    rules = list(gear.rules())
-    return {k: {"source_value": base.get(k), "rule": rules, "from": triggers[k]}
-            for k in moved}
-
-
 @params_app.command("show")
 def params_show(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = None,
                 option: OptionOpt = None,
@@ -176,7 +148,7 @@ def params_show(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = N
     derived = model.derived(values)
     checks = model.consistency(values)
     used = model.used_parameters(values, gear.options)
-    moved = _moved_by_rules(gear, source, tire, option)
+    moved = gear.moved_by_rules()
     rules = gear.rules()
 
     def entry(k: str, v: float) -> dict[str, Any]:
@@ -217,16 +189,8 @@ def params_show(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = N
         lambda k: "set on command line" if k in gear.overrides else
         f"assumed: {gear.assumed[k]}" if k in gear.assumed else ""))
     if moved:
-        def moved_note(k: str) -> str:
-            m = moved[k]
-            # a rule's line starts with its setting ("strut = geometry: ...")
-            rule = (f"rule {', '.join(rules[r].split(':')[0] for r in m['rule'])}"
-                    if m["rule"] else "the model's rules")
-            after = f" from {', '.join(m['from'])}" if m["from"] else ""
-            return f"moved by {rule}{after}; {gear.source} gives {m['source_value']:.6g}"
-
         console.print(parameter_table("moved by the rules (--set changed what they follow)",
-                                      list(moved), moved_note))
+                                      list(moved), lambda k: moved[k]["note"]))
     table = Table(title="derived", box=box.MARKDOWN, title_justify="left")
     for col in ("name", "value", "unit", "from"):
         table.add_column(col, justify="right" if col == "value" else "left")

@@ -160,6 +160,53 @@ class Gear:
         """The model's rules in force for this gear: name -> one line (may be empty)."""
         return self.model.rules(self.values(), self.options)
 
+    def moved_by_rules(self) -> dict[str, dict[str, Any]]:
+        """The values the model's rules moved because :attr:`overrides` changed others.
+
+        The seed model's strut coefficients follow ``Lg`` and ``d``: ``--set
+        Lg=1.0`` moves ``Ks``, ``Cs``, ``Ktheta`` and ``Ctheta`` from the
+        source's values. Found by reading the source again with the gear's
+        options (a gear whose source cannot be read again, one built from text,
+        reports none).
+
+        Returns
+        -------
+        dict
+            name -> ``{"source_value": float, "rule": [rule names], "from": [names],
+            "note": str}``: the source's own value, the rules in force
+            (:meth:`rules`), the overridden parameters whose change alone moves
+            it, and that in words (``moved by rule strut = geometry from Lg;
+            xiao2025-table1 gives 130600``).
+        """
+        if not self.overrides:
+            return {}
+        try:
+            base = load_source(self.source, options=self.options).values()
+        except (InputError, OSError):
+            return {}
+        values = self.values()
+        moved = [k for k, v in values.items() if k not in self.overrides and base.get(k) != v]
+        triggers: dict[str, list[str]] = {k: [] for k in moved}
+        for name, value in self.overrides.items():
+            try:
+                alone = self.model.dependent_values(base, {name: value}, self.options)
+            except InputError:
+                continue
+            for k in moved:
+                if alone.get(k) != base.get(k):
+                    triggers[k].append(name)
+        rules = self.rules()
+        # a rule's line starts with its setting ("strut = geometry: ...")
+        named = (f"rule {', '.join(text.split(':')[0] for text in rules.values())}"
+                 if rules else "the model's rules")
+
+        def note(k: str) -> str:
+            after = f" from {', '.join(triggers[k])}" if triggers[k] else ""
+            return f"moved by {named}{after}; {self.source} gives {base[k]:.6g}"
+
+        return {k: {"source_value": base.get(k), "rule": list(rules), "from": triggers[k],
+                    "note": note(k)} for k in moved}
+
     def with_values(self, **values: float) -> Gear:
         """A copy with some parameters replaced, the model's rules applied (validated again).
 

@@ -30,7 +30,7 @@ __all__ = ["ParameterRow", "DerivedRow", "ConsistencyRow", "GearDescription", "d
            "source_arguments", "command", "gear_toml", "number_text"]
 
 #: provenance of a parameter value
-GIVEN, ASSUMED, SET, NOT_GIVEN = "given", "assumed", "set", "not given"
+GIVEN, ASSUMED, SET, MOVED, NOT_GIVEN = "given", "assumed", "set", "moved by rule", "not given"
 
 
 @dataclass(frozen=True)
@@ -47,11 +47,13 @@ class ParameterRow(Result):
         SI unit.
     meaning : str
         What it is (the model's description).
-    provenance : {"given", "assumed", "set", "not given"}
+    provenance : {"given", "assumed", "set", "moved by rule", "not given"}
         Given by the source; assumed by the source (``[assumed]``, see ``note``);
-        set by the user (``--set``, the explorer); or not given.
+        set by the user (``--set``, the explorer); moved from the source's value
+        by a model rule because a set value changed (:meth:`Gear.moved_by_rules`,
+        see ``note``); or not given.
     note : str
-        The reason of an assumed value.
+        The reason of an assumed value; how a moved value was moved.
     used : bool
         Whether the model's equations use it (a value kept for the record only: False).
     """
@@ -155,11 +157,15 @@ def describe_gear(gear: Gear) -> GearDescription:
     """
     model, values = gear.model, gear.values()
     used = model.used_parameters(values, gear.options)  # under the gear's options
+    moved = gear.moved_by_rules()
     rows = []
     for name in model.Parameters.names():
         value = values.get(name)
         if name in gear.overrides:
             prov, note = SET, ""
+        elif name in moved:
+            # "moved by rule: strut = geometry from Lg; ... gives ..." as the table shows it
+            prov, note = MOVED, moved[name]["note"].removeprefix("moved by rule ")
         elif name in gear.assumed:
             prov, note = ASSUMED, gear.assumed[name]
         elif value is None:
