@@ -157,8 +157,10 @@ def test_unstable_gear_under_forcing_still_grows(table1):
 
 
 # ----------------------------------------------------------------- far out, runaway, V = 0
-@pytest.mark.parametrize("x0", [{"theta": 10.0}, {"theta": 1e6}, {"y": 1e300}])
+@pytest.mark.parametrize("x0", [{"theta": 3.0}, {"theta": -np.pi}, {"y": 1e300}])
 def test_start_beyond_the_limits_is_diverged_at_once(table1, x0):
+    """Past the divergence limits (pi/2 rad, 1e3 SI) but a physical start (an angle within
+    pi rad: beyond it see test_angle_offset_beyond_pi_is_refused): diverged at t = 0."""
     import time
 
     t0 = time.perf_counter()
@@ -211,3 +213,35 @@ def test_runway_names_the_field_as_written(text, field):
 
     with pytest.raises(InputError, match=rf"^runway {field}: must be positive"):
         parse_runway(text)
+
+
+# ------------------------------------------------- initial angles beyond half a turn
+@pytest.mark.parametrize("given", [{"x0": {"theta": 100.0}}, {"x0": {"theta": -1e6}},
+                                   {"impulse": {"theta": 4.0}},
+                                   {"x0": {"theta": 2.0}, "impulse": {"theta": 2.0}}])
+def test_angle_offset_beyond_pi_is_refused(table1, given):
+    from shimmylab import InputError
+    from shimmylab.nonlinear.simulation import MAX_ANGLE_OFFSET
+
+    assert MAX_ANGLE_OFFSET == np.pi
+    what = "x0" if "x0" in given else "impulse"
+    with pytest.raises(InputError, match=f"^{what} theta: .* beyond pi rad") as info:
+        simulate(table1, speed=100.0, t_end=1.0, **given)
+    assert "\n" not in str(info.value)
+
+
+def test_angle_offset_beyond_pi_cli_writes_nothing(capsys, tmp_path):
+    from shimmylab.cli import run
+
+    out = tmp_path / "x.csv"
+    code = run(["simulate", "--speed", "100", "--x0", "theta=100", "--t-end", "1", "--out",
+                str(out), "--quiet"])
+    stdout, err = capsys.readouterr()
+    assert code == 2 and stdout == "" and err.count("\n") == 1, err
+    assert err.startswith("error: --x0 theta: ") and not out.exists()
+
+
+def test_rate_and_displacement_offsets_are_not_bounded_by_pi(table1):
+    """Only angles are bounded: a rate of 4 rad/s or a displacement of 4 m is a start."""
+    for x0 in ({"theta_dot": 4.0}, {"y": 4.0}):
+        assert simulate(table1, speed=100.0, t_end=0.2, x0=x0).summary is not None

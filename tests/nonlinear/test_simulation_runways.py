@@ -240,3 +240,29 @@ def test_simulation_md_quotes_the_drifting_runway(table1):
         assert value == pytest.approx(steady[table1.model.state_names.index(name)], rel=1e-3)
     assert simulate(table1, speed=speed, t_end=3.0, runway=_Drift(v)).summary.status \
         == "at_rest"
+
+
+# -------------------------------------------- 4. a runway given to a model without one
+@pytest.mark.parametrize("source", ["thota-5dof", "thota-7dof", "somieski1997"])
+def test_runway_on_a_model_without_runway_input_is_refused(source):
+    gear = load_source(source)
+    assert not gear.model.system_info(gear.options).ground  # the equations have no input
+    with pytest.raises(InputError, match="^runway: .*has no runway input") as info:
+        simulate(gear, speed=30.0, t_end=1.0, runway=parse_runway("bump:0.01:1"))
+    assert "\n" not in str(info.value)
+    with pytest.raises(InputError, match="^runway: "):  # a user's input object too
+        simulate(gear, speed=30.0, t_end=1.0, runway=_Drift(0.1))
+
+
+def test_runway_on_a_model_without_runway_input_cli(capsys, tmp_path):
+    out = tmp_path / "x.csv"
+    code, stdout, err = cli(capsys, "simulate", "thota-5dof", "--speed", "30", "--runway",
+                            "bump:0.01:1", "--out", str(out), "--quiet")
+    assert code == 2 and stdout == "" and err.count("\n") == 1, err
+    assert err.startswith("error: --runway: ") and "no runway input" in err
+    assert not out.exists()
+    # the seed model has one, and moves under it
+    gear = load_source("xiao2025-table1")
+    assert gear.model.system_info(gear.options).ground
+    s = simulate(gear, speed=30.0, t_end=1.0, runway=parse_runway("bump:0.01:1")).summary
+    assert s.status != "no_motion"

@@ -245,3 +245,134 @@ def test_short_run_cli_says_why(capsys):
     first = text.splitlines()[0]
     assert "growth rate not estimated" in first and "--t-end" in first
     assert "-0.44" not in first
+
+
+# ------------------------------------------------ 6. beating modes: the rate of one mode
+def _upper(e):
+    """The eigenvalues with Im >= 0 (each oscillatory mode once)."""
+    return e.eigenvalues[e.eigenvalues.imag >= 0]
+
+
+def _nearest(e, frequency_hz):
+    """The eigenvalue whose frequency is nearest ``frequency_hz``."""
+    lam = _upper(e)
+    return lam[int(np.argmin(np.abs(lam.imag / (2 * np.pi) - frequency_hz)))]
+
+
+@pytest.mark.parametrize("speed", [100.0, 120.0])
+def test_beating_record_gives_the_least_damped_mode(table1, speed):
+    """The default run's shimmy angle holds the 11.5 and 23 Hz modes: the peak fit mixed
+    them (-4.891 1/s at 19.89 Hz at 100 m/s, no mode there; -2.782 at 12.11 Hz at 120,
+    the 23 Hz mode's rate at the 12 Hz mode's frequency). The modal fit gives the least
+    damped eigenvalue, at its own frequency, and the other mode found is the other
+    eigenvalue."""
+    e = eigenvalues(table1, speed)
+    slowest = e.eigenvalues[int(np.argmax(e.eigenvalues.real))]
+    s = simulate(table1, speed=speed, t_end=2.0).summary
+    assert s.status == "decaying"
+    assert s.growth_rate_1_s == pytest.approx(slowest.real, rel=0.01)
+    assert s.frequency_hz == pytest.approx(abs(slowest.imag) / (2 * np.pi), rel=0.01)
+    assert len(s.modes) == 2 and s.fit_residual < 1e-3
+    for m in s.modes:  # each mode found is an eigenvalue of the linearisation
+        lam = _nearest(e, m.frequency_hz)
+        assert m.frequency_hz == pytest.approx(lam.imag / (2 * np.pi), rel=0.01)
+        assert m.growth_rate_1_s == pytest.approx(lam.real, rel=0.02)
+    assert s.modes[0].growth_rate_1_s > s.modes[1].growth_rate_1_s  # slowest first
+
+
+def test_beating_record_cli_names_both_modes(capsys, table1):
+    e = eigenvalues(table1, 100.0)
+    code, text, err = cli(capsys, "simulate", "--speed", "100", "--t-end", "2", "--quiet")
+    assert code == 0, err
+    first = text.splitlines()[0]
+    lam = sorted(_upper(e), key=lambda v: -v.real)[:2]  # least damped, then the next
+    assert f"growth rate {lam[0].real:.4g} 1/s, frequency {lam[0].imag / 2 / np.pi:.4g} Hz" \
+        in first, first
+    assert f"{lam[1].real:.4g} 1/s at {lam[1].imag / 2 / np.pi:.4g} Hz" in first, first
+    assert "19.89" not in first
+
+
+# where the 10 % promise of docs/simulation.md is checked: presets x speeds x run lengths
+PROMISE_CASES = [("xiao2025-table1", 60.0, 2.0), ("xiao2025-table1", 100.0, 5.0),
+                 ("xiao2025-table1", 120.0, 5.0), ("xiao2025-table1", 148.0, 2.0),
+                 ("xiao2025-table1", 155.0, 2.0), ("thota-5dof", 60.0, 5.0),
+                 ("thota-7dof", 60.0, 5.0), ("somieski1997", 80.0, 1.0)]
+
+
+@pytest.mark.parametrize("source, speed, t_end", PROMISE_CASES)
+def test_growth_rate_wherever_printed_is_an_eigenvalue(source, speed, t_end):
+    """The promise of docs/simulation.md: a printed growth rate is within 10 % of the real
+    part of the eigenvalue at the printed frequency; that is the least damped eigenvalue
+    wherever the least damped mode moves the shimmy angle (every preset here but
+    thota-7dof, whose least damped mode, at 15.5 Hz, barely moves it)."""
+    from shimmylab import load_source
+
+    gear = load_source(source)
+    e = eigenvalues(gear, speed)
+    s = simulate(gear, speed=speed, t_end=t_end).summary
+    assert s.growth_rate_1_s is not None  # each case prints one
+    lam = _nearest(e, s.frequency_hz)
+    assert s.frequency_hz == pytest.approx(lam.imag / (2 * np.pi), rel=0.01)
+    assert s.growth_rate_1_s == pytest.approx(lam.real, rel=0.1)
+    if source != "thota-7dof":
+        assert lam.real == pytest.approx(float(np.max(e.eigenvalues.real)), rel=1e-12)
+
+
+def test_modal_fit_recovers_a_known_sum_of_damped_modes():
+    """Two damped sines and a decaying real exponential, built here: the fit gives their
+    exponents, shares and no residual; a weak third sine (share below MODE_MIN_SHARE) is
+    not listed."""
+    from shimmylab.nonlinear.simulation import MODE_MIN_SHARE, modal_fit
+
+    t = np.linspace(0.0, 2.0, 2000)  # MODE_MAX_SAMPLES: not decimated
+    a = np.exp(-4.9 * t) * np.cos(2 * np.pi * 11.5 * t)
+    b = 0.6 * np.exp(-3.8 * t) * np.sin(2 * np.pi * 23.0 * t + 0.3)
+    c = 0.3 * np.exp(-10.0 * t)
+    weak = 0.02 * np.exp(-1.0 * t) * np.cos(2 * np.pi * 40.0 * t)
+    x = np.column_stack([a + b + c + weak, 2 * a - b])
+    modes, residual = modal_fit(t, x, primary=0)
+    assert residual < 1e-8
+    found = {round(m.frequency_hz, 6): m for m in modes}
+    assert set(found) == {0.0, 11.5, 23.0}
+    for f, rate in ((11.5, -4.9), (23.0, -3.8), (0.0, -10.0)):
+        assert found[f].growth_rate_1_s == pytest.approx(rate, rel=1e-8)
+    power = np.mean(x[:, 0] ** 2)
+    assert found[23.0].share == pytest.approx(np.mean(b ** 2) / power, rel=1e-6)
+    assert np.mean(weak ** 2) / power < MODE_MIN_SHARE
+    assert [m.growth_rate_1_s for m in modes] == sorted((m.growth_rate_1_s for m in modes),
+                                                        reverse=True)
+
+
+def test_record_that_is_no_sum_of_modes_gets_no_rate(capsys):
+    """Decaying noise (a fixed seed) has peaks but no modes: the fit leaves most of it
+    unexplained, and no rate is given; the CLI says why."""
+    import shimmylab.cli.nonlinear as cmd
+    from shimmylab.nonlinear.simulation import MODE_MIN_SHARE
+
+    rng = np.random.default_rng(7)
+    t = np.linspace(0.0, 2.0, 4001)
+    x = (np.exp(-t) * rng.standard_normal(t.size))[:, None]
+    s = classify(t, x, ["theta"])
+    assert s.status == "decaying" and s.fit_periods >= MIN_FIT_PERIODS
+    assert s.fit_residual ** 2 >= MODE_MIN_SHARE
+    assert s.growth_rate_1_s is None and s.modes == ()
+    line = cmd._status_line("noise", 1.0, s, {"theta": "rad"})
+    assert "not a sum of damped modes" in line
+
+
+def test_simulation_md_quotes_the_modal_fit(capsys):
+    """docs/simulation.md's modal-fit line at 100 m/s and its nonlinear example, as run."""
+    from pathlib import Path
+
+    from shimmylab import load_source
+
+    doc = " ".join((Path(__file__).resolve().parents[2] / "docs" / "simulation.md")
+                   .read_text().split())
+    code, text, err = cli(capsys, "simulate", "--speed", "100", "--t-end", "2", "--quiet")
+    assert code == 0, err
+    shown = text.splitlines()[0].split(": ", 1)[1]
+    assert f"`{shown}`" in doc, shown
+    gear = load_source("thota-5dof")
+    s = simulate(gear, speed=30.0, t_end=10.0).summary
+    lam = float(np.max(eigenvalues(gear, 30.0).eigenvalues.real))
+    assert f"10 s: {s.growth_rate_1_s:.3f} 1/s against the eigenvalue's {lam:.3f})" in doc

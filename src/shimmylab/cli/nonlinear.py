@@ -111,15 +111,25 @@ def _status_line(title: str, speed: float, s: Any, units: dict[str, str]) -> str
     elif s.offset:  # settling about a level held by a persistent input (classify)
         line += (f" (about a steady offset from its equilibrium, at {offsets} from it: the "
                  "motion is measured about that level)")
+    from shimmylab.nonlinear.simulation import MIN_FIT_PERIODS, MODE_MIN_SHARE
+
     if s.growth_rate_1_s is not None and s.forced is None:
         line += f", growth rate {s.growth_rate_1_s:.4g} 1/s"
-    elif s.status in ("decaying", "growing") and s.fit_periods is not None:
-        from shimmylab.nonlinear.simulation import MIN_FIT_PERIODS
-
+    elif s.status in ("decaying", "growing") and s.fit_periods is not None \
+            and s.fit_periods < MIN_FIT_PERIODS:
         line += (f", growth rate not estimated (the fitted peaks span {s.fit_periods} periods, "
                  f"fewer than {MIN_FIT_PERIODS}; lengthen --t-end)")
+    elif s.status in ("decaying", "growing") and s.fit_residual is not None and not s.modes:
+        line += (f", growth rate not estimated (the record is not a sum of damped modes: the "
+                 f"modal fit leaves {s.fit_residual ** 2:.2g} of it unexplained, at least "
+                 f"{MODE_MIN_SHARE:g})")
     if s.frequency_hz is not None:
         line += f", frequency {s.frequency_hz:.4g} Hz"
+    if len(s.modes) > 1 and s.forced is None:  # the record is a mixture: its other modes
+        other = "the other" if len(s.modes) == 2 else "the others"
+        line += (f" (the slowest-decaying of {len(s.modes)} modes in the record; {other}: "
+                 + ", ".join(f"{m.growth_rate_1_s:.4g} 1/s at {m.frequency_hz:.4g} Hz"
+                             for m in s.modes[1:]) + ")")
     if s.diverged_at_s is not None:
         line += f" (stopped at t = {s.diverged_at_s:.4g} s)"
     return line

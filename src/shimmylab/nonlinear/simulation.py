@@ -41,7 +41,7 @@ if TYPE_CHECKING:  # imported where used (not needed by the limit-cycle solvers)
     import xarray as xr
 
 __all__ = ["Runway", "SimulationResult", "simulate", "classify", "integrate_ensemble",
-           "primary_state", "parse_runway"]
+           "primary_state", "parse_runway", "modal_fit", "Mode"]
 
 BLOWUP = 1e3
 #: smallest integration step, as a fraction of the run's duration; a run that needs
@@ -195,6 +195,27 @@ class ForcedResponse(Result):
 
 
 @dataclass(frozen=True)
+class Mode(Result):
+    """One damped mode found in a record by :func:`modal_fit`.
+
+    Attributes
+    ----------
+    growth_rate_1_s : float
+        Real part of the mode's exponent [1/s] (negative: decaying).
+    frequency_hz : float
+        Its frequency [Hz] (0 for a non-oscillating component).
+    share : float
+        Its share of the shimmy state's mean square over the fitted window
+        (dimensionless, 0 to about 1; the shares of modes that beat against each other
+        need not sum to 1).
+    """
+
+    growth_rate_1_s: float
+    frequency_hz: float
+    share: float
+
+
+@dataclass(frozen=True)
 class ResponseSummary(Result):
     """What a simulated response did.
 
@@ -209,12 +230,14 @@ class ResponseSummary(Result):
         equilibrium (the states in :attr:`offset`); ``no_motion``: nothing moved
         (every state stays at its equilibrium: the disturbance is zero).
     growth_rate_1_s : float or None
-        Least-squares growth rate of the peaks of the shimmy state [1/s]; None
-        for ``at_rest``, ``no_motion``, ``diverged``, and where the fitted peaks
-        span fewer than :data:`MIN_FIT_PERIODS` periods (see :attr:`fit_periods`).
+        Growth rate [1/s] of the slowest-decaying mode the modal fit finds in the
+        record (:attr:`modes`; for a limit cycle, of its last peaks); None for
+        ``at_rest``, ``no_motion``, ``diverged``, where the fitted peaks span fewer
+        than :data:`MIN_FIT_PERIODS` periods (see :attr:`fit_periods`), and where the
+        record is not a sum of damped modes (:attr:`fit_residual`).
     frequency_hz : float or None
-        Frequency of the response from its peaks [Hz] (None for ``at_rest`` and
-        ``no_motion``).
+        Frequency of that mode [Hz]; where no mode was fitted, from the mean spacing
+        of the peaks (None for ``at_rest`` and ``no_motion``).
     amplitude : dict of str -> float
         Largest |state - equilibrium| over the last fifth of the record (SI).
     diverged_at_s : float or None
@@ -232,6 +255,15 @@ class ResponseSummary(Result):
     fit_periods : int or None
         Number of periods spanned by the peaks the growth rate is fitted to (the
         later half of the peaks); None where no peaks were fitted.
+    modes : tuple of Mode
+        The damped modes :func:`modal_fit` found in the fitted window, those with at
+        least :data:`MODE_MIN_SHARE` of the shimmy state's mean square, slowest-decaying
+        first: ``growth_rate_1_s`` and ``frequency_hz`` are the first one's. Empty where
+        no modal fit was made or accepted (a limit cycle, a short record, a fit that
+        leaves :data:`MODE_MIN_SHARE` or more of the record unexplained).
+    fit_residual : float or None
+        RMS of what the modal fit leaves unexplained, relative to the RMS of the window
+        (all states, each scaled by its own RMS); None where no modal fit was made.
     """
 
     status: str
@@ -242,6 +274,8 @@ class ResponseSummary(Result):
     forced: ForcedResponse | None = None
     offset: dict[str, float] = field(default_factory=dict)
     fit_periods: int | None = None
+    modes: tuple[Mode, ...] = ()
+    fit_residual: float | None = None
 
 
 @dataclass
@@ -359,6 +393,26 @@ def _check_disturbance(x0: Mapping[str, float] | None, impulse: Mapping[str, flo
                      "subnormal range of double precision); give 0 for none")
 
 
+#: largest initial offset of an angle state (unit rad) from its equilibrium: half a turn.
+#: Beyond it the angle names the same orientation as one within it (the kinematics are
+#: periodic in it), and no gear starts a run turned further; bifurcation caps limit-cycle
+#: amplitudes at the same pi rad. Displacements and rates have no such bound in a model
+#: (one beyond the divergence limits starts diverged)
+MAX_ANGLE_OFFSET = math.pi
+
+
+def _check_angles(gear: Gear, x0: Mapping[str, float] | None,
+                  impulse: Mapping[str, float] | None, offsets: np.ndarray) -> None:
+    """Refuse an initial offset of an angle state beyond :data:`MAX_ANGLE_OFFSET`."""
+    for k, (name, unit) in enumerate(zip(gear.model.state_names, gear.model.state_units,
+                                         strict=True)):
+        if unit == "rad" and abs(offsets[k]) > MAX_ANGLE_OFFSET:
+            what = "x0" if name in (x0 or {}) else "impulse"
+            raise InputError(f"{what} {name}: an initial offset of {offsets[k]:g} rad is beyond "
+                             f"pi rad (MAX_ANGLE_OFFSET, half a turn), no physical initial "
+                             "angle; give at most pi in magnitude")
+
+
 def _check_runway(runway: Runway, field_: Any, start: np.ndarray, speed: float,
                   t_final: float, fastest: np.ndarray) -> None:
     """Refuse a runway the integrator cannot follow: too short, or too steep."""
@@ -469,7 +523,9 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
     Raises
     ------
     InputError
-        For bad input, a non-zero disturbance below :data:`MIN_DISTURBANCE`, a
+        For bad input, an angle's initial offset beyond :data:`MAX_ANGLE_OFFSET`
+        (``x0``, ``impulse``), a runway given to a model without a runway input, a
+        non-zero disturbance below :data:`MIN_DISTURBANCE`, a
         runway the integrator cannot follow (too short, too steep, or content too
         fast to integrate in reasonable work: the work budget of
         :data:`RUNWAY_WORK_PER_PERIOD`, see :func:`_runway_budget`), and a failed
@@ -496,9 +552,15 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
     if atol < MIN_ATOL:
         raise InputError(f"atol: must be at least {MIN_ATOL:g} (MIN_ATOL, relative to the "
                          f"disturbance; got {atol:g})")
+    if runway is not None and not model.system_info(opts).ground:
+        raise InputError(f"runway: the model {model.name} has no runway input (its equations "
+                         "have no lateral velocity of the runway under the tire); a runway "
+                         "cannot disturb it: give x0 or impulse")
+    offsets = _state_vector(gear, x0 or {}, "x0") + _state_vector(gear, impulse or {},
+                                                                   "impulse")
+    _check_angles(gear, x0, impulse, offsets)
     eq = model.equilibrium(p, opts, speed=max(speed, 1e-3))[0]
-    start = eq + _state_vector(gear, x0 or {}, "x0") + _state_vector(gear, impulse or {},
-                                                                        "impulse")
+    start = eq + offsets
     if not x0 and not impulse and runway is None:
         start[primary_state(gear)] += 0.01
     # the eigenvalues set the default output interval and a runway run's work budget
@@ -685,12 +747,13 @@ def classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
         self-excited motion. A record that still moves, but oscillates about a
         level away from the equilibrium (:data:`SETTLE_MIN_CROSSINGS`), is judged
         about that level (in ``offset``), not about the equilibrium.
-        ``growth_rate_1_s``: a least-squares fit of log peak amplitude against
-        time over the second half of the peaks above the numerical noise floor,
-        given only where those span at least
-        :data:`MIN_FIT_PERIODS` periods (for a limit cycle, over its last five
-        peaks; for motion without oscillation, from the envelope at the start
-        and the end); ``frequency_hz`` (from the mean spacing of those peaks),
+        ``growth_rate_1_s`` and ``frequency_hz``: of the slowest-decaying mode
+        :func:`modal_fit` finds over the span of the second half of the peaks above
+        the numerical noise floor (``modes``, ``fit_residual``), given only where
+        those span at least :data:`MIN_FIT_PERIODS` periods and the fit explains
+        the record (for a limit cycle, the rate over its last five peaks; for
+        motion without oscillation, from the envelope at the start and the end;
+        the frequency otherwise from the mean spacing of the peaks),
         ``amplitude`` (state -> largest |dx| over the last fifth of the
         record), ``diverged_at_s``, ``offset``, ``fit_periods``.
     """
@@ -699,7 +762,8 @@ def classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
     return ResponseSummary(status=out["status"], growth_rate_1_s=out["growth_rate_1_s"],
                            frequency_hz=out["frequency_hz"], amplitude=out["amplitude"],
                            diverged_at_s=out["diverged_at_s"], offset=out["offset"],
-                           fit_periods=out["fit_periods"])
+                           fit_periods=out["fit_periods"], modes=out["modes"],
+                           fit_residual=out["fit_residual"])
 
 
 # Thresholds of classify (all relative, so that they hold for any units and amplitude):
@@ -735,6 +799,27 @@ MIN_FIT_PERIODS = 10
 SETTLE_MIN_CROSSINGS = 2
 #: no motion: every |dx| within this many ulps of its equilibrium value (0 at zero)
 NO_MOTION_ROUNDOFF = 4.0
+#: a mode of the modal fit counts (it is listed, and may give the growth rate) where it
+#: carries at least this share of the shimmy state's mean square over the window, i.e. an
+#: amplitude of about 10 % of the record's: a weaker component beats the envelope by less
+#: than 10 %, and below it sit the nonlinear terms of a growing record (the seed gear at
+#: 155 m/s: a component at 3 times the growth rate, its cube, with a share of 2e-5) and
+#: the integration noise. A fit that leaves this share of the record unexplained is
+#: rejected: the record is then not a sum of damped modes (a nonlinear motion)
+MODE_MIN_SHARE = 0.01
+#: the modal fit decimates its window to at most this many samples (its Gram matrix then
+#: takes a few ms per state), keeping at least MODE_MIN_SAMPLES_PER_PERIOD samples per
+#: period of the fastest oscillation seen in any state (its mean crossings)
+MODE_MAX_SAMPLES = 2000
+#: fewest samples per period a decimated window keeps (Nyquist is 2; the matrix pencil's
+#: exponents are exact for any sampling above it, 20 keeps modes up to 10 times faster
+#: than the crossings show clear of aliasing)
+MODE_MIN_SAMPLES_PER_PERIOD = 20
+#: pencil parameter (columns of the Hankel matrix, less one): a third of the window
+#: (the choice least sensitive to noise, Hua and Sarkar 1990), at most this many (the
+#: model order is at most half of it: 50 exponents, far more than the modes of a gear
+#: and their nonlinear terms; the record's noise is far below what needs a larger one)
+MODE_MAX_PENCIL = 100
 
 
 def _fit_peaks(t: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -747,6 +832,117 @@ def _fit_peaks(t: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, bo
     return tp[len(tp) // 2:], yp[len(yp) // 2:], len(tp) >= 2
 
 
+def modal_fit(t: np.ndarray, dx: np.ndarray, *, primary: int = 0,
+              floor: float = NOISE_FLOOR) -> tuple[tuple[Mode, ...], float]:
+    """The damped modes of a record, ``dx(t) = sum_i c_i exp(lambda_i t)``: matrix pencil.
+
+    The record of every state, each scaled by its RMS, is fitted together (one set of
+    exponents, the amplitudes per state) by the matrix-pencil method (Hua and Sarkar,
+    IEEE Trans. ASSP 38, 1990): the exponents are the eigenvalues of the shift of the
+    dominant right singular vectors of the stacked Hankel matrices (from the Gram matrix
+    of the stack), the model order the number of singular values above ``floor`` of the
+    largest; the amplitudes are then least-squares. Beating modes are separated, not
+    averaged as a fit to peaks averages them. Exponents closer in frequency than the
+    window resolves (``1 / T``, the Rayleigh limit of a window of duration ``T``) are one
+    oscillation, not separate modes: an amplitude-dependent (nonlinear) decay or growth,
+    which the pencil writes as a cluster of exponents at one frequency; such a cluster is
+    one mode, its rate the least-squares slope of the log of its envelope, its frequency
+    that of its phase.
+
+    Parameters
+    ----------
+    t : ndarray
+        Uniform times [s].
+    dx : ndarray, shape (len(t), n)
+        States minus the equilibrium over the window to fit.
+    primary : int
+        State whose mean square gives each mode's share, and whose part of each mode
+        gives its envelope.
+    floor : float
+        Relative singular value below which the record is noise.
+
+    Returns
+    -------
+    modes : tuple of Mode
+        The modes (conjugate exponents once, frequency >= 0) with at least
+        :data:`MODE_MIN_SHARE` of the primary state's mean square, slowest-decaying first.
+    residual : float
+        RMS of the fit's residual relative to the RMS of the (scaled) record.
+    """
+    x = np.asarray(dx, dtype=float)
+    rms = np.sqrt(np.mean(x ** 2, axis=0))
+    if len(t) < 8 or not rms[primary] > 0:
+        return (), math.inf
+    k = int(np.count_nonzero(rms[:primary] > 0))  # the primary state's column once scaled
+    x = x[:, rms > 0] / rms[rms > 0]
+    # decimate: at most MODE_MAX_SAMPLES, and MODE_MIN_SAMPLES_PER_PERIOD per period of the
+    # fastest oscillation any state shows (its crossings of its mean)
+    h = float(t[1] - t[0])
+    crossings = np.count_nonzero(np.diff(np.signbit(x - x.mean(axis=0)), axis=0), axis=0)
+    f_seen = float(np.max(crossings)) / (2 * h * (len(t) - 1))
+    stride = max(1, min(math.ceil(len(t) / MODE_MAX_SAMPLES),
+                        int(1 / (MODE_MIN_SAMPLES_PER_PERIOD * f_seen * h)) if f_seen else 1))
+    x, h = x[::stride], h * stride
+    n = len(x)
+    pencil = min(n // 3, MODE_MAX_PENCIL)
+    gram = np.zeros((pencil + 1, pencil + 1))
+    for col in x.T:
+        block = np.ascontiguousarray(np.lib.stride_tricks.sliding_window_view(col, pencil + 1))
+        gram += block.T @ block
+    w, vec = np.linalg.eigh(gram)
+    w, vec = w[::-1], vec[:, ::-1]
+    sv = np.sqrt(np.maximum(w, 0.0))
+    order = max(1, min(int(np.count_nonzero(sv > floor * sv[0])), pencil // 2))
+    v = vec[:, :order]
+    z = np.linalg.eigvals(np.linalg.pinv(v[:-1]) @ v[1:]).astype(complex)
+    z = z[z != 0]
+    with np.errstate(all="ignore"):
+        basis = np.vander(z, n, increasing=True).T  # (n, order): z_i ** j
+        coef = np.linalg.lstsq(basis, x.astype(complex), rcond=None)[0]
+        parts = basis * coef[:, k]  # each exponent's part of the primary state
+        fitted = (basis @ coef).real
+    residual = float(np.sqrt(np.mean((x - fitted) ** 2) / np.mean(x ** 2)))
+    lam = np.log(z) / h
+    upper = np.nonzero(lam.imag >= 0)[0]  # each conjugate pair once, from its upper half
+    upper = upper[np.argsort(lam[upper].imag)]
+    freq = lam[upper].imag / (2 * np.pi)
+    resolved = 1.0 / (h * (n - 1))  # [Hz]: closer exponents are one oscillation
+    clusters = np.split(upper, np.nonzero(np.diff(freq) >= resolved)[0] + 1)
+    tt = h * np.arange(n)
+    power = float(np.mean(x[:, k] ** 2))
+    modes = []
+    for group in clusters:
+        analytic = parts[:, group].sum(axis=1)  # the cluster's part, upper half
+        real_part = (parts[:, group] * np.where(lam[group].imag > 0, 2, 1)).real.sum(axis=1)
+        share = float(np.mean(real_part ** 2) / power)
+        if not (np.isfinite(share) and share >= MODE_MIN_SHARE):
+            continue
+        if len(group) == 1:
+            rate, f = float(lam[group[0]].real), float(lam[group[0]].imag / (2 * np.pi))
+        else:
+            keep = np.abs(analytic) > 0
+            rate = float(np.polyfit(tt[keep], np.log(np.abs(analytic[keep])), 1)[0])
+            f = float(np.polyfit(tt, np.unwrap(np.angle(analytic)), 1)[0] / (2 * np.pi))
+        modes.append(Mode(rate, max(f, 0.0), share))
+    return tuple(sorted(modes, key=lambda m: -m.growth_rate_1_s)), residual
+
+
+def _fit_modes(out: dict[str, Any], t: np.ndarray, dx: np.ndarray, tp: np.ndarray,
+               primary: int) -> None:
+    """The growth rate and frequency of a decaying or growing record (into ``out``): the
+    slowest-decaying mode :func:`modal_fit` finds over the span of the fitted peaks
+    ``tp``, where the fit explains all but :data:`MODE_MIN_SHARE` of the record; the
+    status follows the sign of its rate (a mode that grows makes the record grow)."""
+    inside = (t >= tp[0]) & (t <= tp[-1])
+    modes, residual = modal_fit(t[inside], dx[inside], primary=primary)
+    out["fit_residual"] = residual
+    if modes and residual ** 2 < MODE_MIN_SHARE:
+        out["modes"] = modes
+        out["growth_rate_1_s"] = modes[0].growth_rate_1_s
+        out["frequency_hz"] = modes[0].frequency_hz
+        out["status"] = "growing" if modes[0].growth_rate_1_s > 0 else "decaying"
+
+
 def _classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
               diverged_at: float | None = None,
               equilibrium: np.ndarray | None = None) -> dict[str, Any]:
@@ -754,7 +950,8 @@ def _classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
     tail = dx[-n_tail:]
     amp = {name: float(np.max(np.abs(tail[:, k]))) for k, name in enumerate(names)}
     out: dict[str, Any] = {"status": "diverged", "growth_rate_1_s": None, "frequency_hz": None,
-           "amplitude": amp, "diverged_at_s": diverged_at, "offset": {}, "fit_periods": None}
+           "amplitude": amp, "diverged_at_s": diverged_at, "offset": {}, "fit_periods": None,
+           "modes": (), "fit_residual": None}
     eq = np.zeros(dx.shape[1]) if equilibrium is None else np.asarray(equilibrium, float)
     if diverged_at is None and np.all(np.abs(dx) <= NO_MOTION_ROUNDOFF * np.spacing(np.abs(eq))
                                       * (eq != 0)):
@@ -808,7 +1005,7 @@ def _classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
         else:
             out["status"] = "growing" if sigma > 0 else "decaying"
             if out["fit_periods"] >= MIN_FIT_PERIODS:
-                out["growth_rate_1_s"] = sigma
+                _fit_modes(out, t, dx, tp, primary)
         return out
     # too few oscillations: compare the envelope at the start and at the end
     start = np.max(np.abs(dx[: max(2, len(t) // 5)]), axis=0)
