@@ -98,7 +98,8 @@ def test_cli_writes_the_api_curves_point_for_point(api_map, cli_map):
                                                         strict=True))]
     got = [(int(r["curve [-]"]), r["kind [-]"], r["mode [-]"], r["closed [-]"],
             float(r["V [m/s]"]), float(r["Fz [N]"]), float(r["frequency [Hz]"]),
-            float(r["l1 [-]"]), r["criticality [-]"], r["inside_unstable [-]"]) for r in rows]
+            float(r["l1 [state-scaled]"]), r["criticality [-]"], r["inside_unstable [-]"])
+           for r in rows]
     assert len(got) == len(expected) > 50
     assert got == expected  # the CSV holds floats in full precision (repr): exactly equal
     assert {r["criticality [-]"] for r in rows} == {"supercritical", "subcritical"}

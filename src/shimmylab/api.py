@@ -190,7 +190,8 @@ class MapResult(DatasetResult):
         curves ``shimmylab map --boundary`` writes); None when not traced
         (``boundary=False`` or a :func:`logspace` axis).
     curves : list of BoundaryCurve
-        ``boundary.curves`` (empty when not traced); each with ``l1`` [-],
+        ``boundary.curves`` (empty when not traced); each with ``l1`` (state-scaled: only
+        its sign is comparable, ``shimmylab.studies.boundary.L1_NOTE``),
         ``criticality`` and ``others_unstable`` per point.
     points : list of CodimTwoPoint
         ``boundary.points``: the HH, GH and ZH points (empty when not traced).
@@ -604,8 +605,11 @@ def stability_map_of(gear: _GearData, *, speed: float | None = None, boundary: b
     boundary : bool
         Also trace the stability-boundary curves by continuation, with the first
         Lyapunov coefficient along them and their HH, GH and ZH points
-        (:func:`shimmylab.studies.boundary.hopf_curves`, seeded by the map's sign
-        changes as well as by the exact crossings on 25 parameter lines). Needs
+        (:func:`shimmylab.studies.boundary.hopf_curves`, seeded by the exact crossings
+        on 25 parameter lines, or a scan of 25 lines in a plane of two parameters,
+        whatever the map's count; every sign change between neighbouring cells of the
+        map then has a curve crossing between them, or a ``BoundaryWarning`` names the
+        cells, and ``HopfCurves.missing`` holds the line). Needs
         two linear axes: none is traced on a :func:`logspace` axis, whose
         shading shows the boundary.
     chunk, workers, scheduler, progress

@@ -135,12 +135,16 @@ def test_results_are_typed_and_tabular(result):
     d = result.to_dict()
     assert d["xname"] == "V" and d["yunit"] == "N" and len(d["points"]) == 4
     df = result.to_pandas()
+    # l1 with <q, q> = 1 over states in m, rad, m/s, rad/s is not dimensionless: labelled
+    # "state-scaled", its meaning in attrs (was "l1 [-]")
     assert list(df.columns) == ["curve", "kind", "mode", "V [m/s]", "Fz [N]",
-                                "frequency [Hz]", "l1 [-]", "criticality"]
+                                "frequency [Hz]", "l1 [state-scaled]", "criticality"]
+    assert "only its sign" in df.attrs["l1"] and "<q, q> = 1" in df.attrs["l1"]
     assert len(df) == sum(len(c.x) for c in result.curves)
     assert set(df["criticality"]) == {"supercritical", "subcritical"}
     pts = result.points_frame()
     assert list(pts["kind"]) == [p.kind for p in result.points]
+    assert "l1 [state-scaled]" in pts.columns and "only its sign" in pts.attrs["l1"]
 
 
 def test_no_lyapunov_gives_hh_only(gear7):
@@ -193,13 +197,14 @@ def test_boundary_cli(capsys, tmp_path):
     with open(out) as fh:
         rows = list(csv.DictReader(fh))
     assert list(rows[0]) == ["curve [-]", "kind [-]", "mode [-]", "closed [-]", "V [m/s]",
-                             "Fz [N]", "frequency [Hz]", "l1 [-]", "criticality [-]",
-                             "inside_unstable [-]"]
+                             "Fz [N]", "frequency [Hz]", "l1 [state-scaled]",
+                             "criticality [-]", "inside_unstable [-]"]
     # the rows flagged inside are the curve points where another mode is unstable
     assert sum(r["inside_unstable [-]"] == "true" for r in rows) == 17 + 19
     with open(pts) as fh:
         prow = list(csv.DictReader(fh))
     assert sorted(r["kind [-]"] for r in prow) == ["GH", "GH", "HH", "HH"]
+    assert "l1 [state-scaled]" in prow[0] and "l1 [-]" not in prow[0]
 
 
 @pytest.mark.parametrize("args, fragment", [
@@ -435,3 +440,43 @@ def test_boundary_and_critical_label_the_csh0_crossing_alike(capsys, tmp_path, t
     curve = res.curves[int(at["curve [-]"])]
     assert curve.mode.startswith("torsion") and "lateral bending" in curve.mode
     assert f"curve {at['curve [-]']}: hopf, {curve.mode}," in text
+
+
+def test_an_hh_point_lists_one_curve_per_pair():
+    """``CodimTwoPoint.curves``: the curve of each pair on the axis. Found again following
+    the same pair (a closed curve's seam, a curve traced twice) it is not listed again; the
+    other pair on another curve gives (i, j), on the same curve (one curve crossing itself)
+    (i, i)."""
+    from shimmylab.studies.boundary import _point_pairs
+
+    f1, f2 = 2 * np.pi * 12.18, 2 * np.pi * 22.39
+    assert _point_pairs([(f1, 0)], f1 * (1 + 1e-9), 0) == [(f1, 0)]
+    assert _point_pairs([(f1, 0)], f1, 3) == [(f1, 0)]
+    assert _point_pairs([(f1, 0)], f2, 1) == [(f1, 0), (f2, 1)]
+    assert _point_pairs([(f1, 2)], f2, 2) == [(f1, 2), (f2, 2)]
+
+
+def test_an_hh_point_whose_second_curve_no_seed_found_gets_it_traced(table1):
+    """Two seed lines in Table 1's (Csh, Lg) plane at 100 m/s start only the 9-17 Hz curve;
+    the HH point found on it has a second pair (22.4 Hz) on the axis, whose curve is now
+    traced from the point (it was `curves=(0,)`, one curve): the same curve the default 25
+    lines find, every point on the boundary by numpy's eigenvalues."""
+    csh, lg = GridAxis("Csh", 0.0, 100.0, 2), GridAxis("Lg", 0.3, 1.0, 2)
+    seeded = boundary_curves(table1, csh, lg, speed=100.0, lines=2)  # no HH points there
+    assert len(seeded) == 1
+    few = hopf_curves(table1, csh, lg, speed=100.0, lines=2)
+    full = hopf_curves(table1, csh, lg, speed=100.0)
+    assert len(few.curves) == len(full.curves) == 2 and few.missing == []
+    hh = [p for p in few.points if p.kind == "HH"]
+    assert len(hh) == 1 and sorted(hh[0].curves) == [0, 1]
+    fast = [few.curves[i].frequency.max() > 19 for i in hh[0].curves]
+    assert sorted(fast) == [False, True]  # one curve of each pair
+    second = few.curves[hh[0].curves[fast.index(True)]]
+    ref = next(c for c in full.curves if c.frequency.max() > 19)
+    assert (second.frequency.min(), second.frequency.max()) == pytest.approx(
+        (ref.frequency.min(), ref.frequency.max()), rel=1e-6)
+    for k in np.linspace(0, len(second.x) - 1, 5).astype(int):
+        e = eigenvalues(table1.with_values(Csh=float(second.x[k]), Lg=float(second.y[k])),
+                        100.0).eigenvalues
+        near = e[np.argmin(np.abs(e - 2j * np.pi * second.frequency[k]))]
+        assert abs(near.real) < 1e-8 * abs(near)

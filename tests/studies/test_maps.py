@@ -174,3 +174,141 @@ def test_api_map_of_two_axes_is_drawn(table1):
     assert dict(res.dataset.growth_rate.sizes) == {"V": 11, "Csh": 5}
     assert res.boundary is not None and len(res.curves) == 2
     assert res.plot().axes[0].get_xlabel().startswith("forward speed")
+
+
+#: Table 1 at 100 m/s in (Csh, Lg): two Hopf curves (9-17 Hz and 20-24 Hz) crossing at an HH
+#: point; a 5 x 5 map has a sign change at Csh = 100 between Lg = 0.65 and 0.825 m that only
+#: the second curve explains
+CSH_LG = (GridAxis("Csh", 0.0, 100.0, 5), GridAxis("Lg", 0.3, 1.0, 5))
+
+
+def _sign_change_zeros(gear, xaxis, yaxis, ds, speed):
+    """Every pair of neighbouring map cells whose growth rate changes sign, with the zero of
+    the largest real part between them: Brent's method on numpy's eigenvalues of the public
+    ``eigenvalues`` at each point (not the tracer's plane)."""
+    from scipy.optimize import brentq
+
+    names = (xaxis.name, yaxis.name)
+    growth = ds.growth_rate.transpose(*names).values
+    xs, ys = ds[names[0]].values, ds[names[1]].values
+    out = []
+    for axis in (0, 1):
+        for i, j in np.argwhere(np.abs(np.diff(np.sign(growth), axis=axis)) == 2):
+            a = np.array([xs[i], ys[j]])
+            b = np.array([xs[i + 1], ys[j]]) if axis == 0 else np.array([xs[i], ys[j + 1]])
+
+            def g(t, a=a, b=b):
+                x, y = a + t * (b - a)
+                return eigenvalues(gear.with_values(**{names[0]: x, names[1]: y}),
+                                   speed).eigenvalues.real.max()
+
+            t = brentq(g, 0.0, 1.0, xtol=1e-13)
+            out.append((a, b, a + t * (b - a)))
+    return out
+
+
+def _crosses(curve, a, b, lo, span):
+    """A curve (scaled polyline) passes through the segment a-b (scaled) within 1e-6."""
+    pts = np.column_stack([(curve.x - lo[0]) / span[0], (curve.y - lo[1]) / span[1]])
+    return _near(pts, (a - lo) / span, 1e-6) or _polyline_cuts(pts, (a - lo) / span,
+                                                                (b - lo) / span)
+
+
+def _polyline_cuts(pts, a, b):
+    p, q = pts[:-1], pts[1:]
+
+    def orient(u, v, w):
+        return (v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1]) \
+            - (v[..., 1] - u[..., 1]) * (w[..., 0] - u[..., 0])
+
+    return bool(np.any((orient(a, b, p) * orient(a, b, q) <= 0)
+                       & (orient(p, q, a) * orient(p, q, b) <= 0)))
+
+
+def test_a_coarse_map_traces_every_boundary_the_curves_alone_find(table1):
+    """Tester's finding: a 5 x 5 map of (Csh, Lg) at 100 m/s reported one curve (and an HH
+    point on `curves=(0,)`) where `boundary` finds two: in a plane of two parameters the map
+    seeded the tracer only from its own sign changes, and skipped a sign change that any
+    curve passed within 2 cell lengths of (half the plane on a 5 x 5 map). Now every sign
+    change between neighbouring cells has a curve through its zero, found here by Brent's
+    method on the public eigenvalues, and the curves are those of the plane without a map."""
+    import shimmylab as sl
+    from shimmylab.studies.boundary import hopf_curves
+
+    xaxis, yaxis = CSH_LG
+    res = sl.stability_map(table1, speed=100.0, Csh=sl.linspace(0, 100, 5),
+                           Lg=sl.linspace(0.3, 1.0, 5))
+    alone = hopf_curves(table1, GridAxis("Csh", 0.0, 100.0, 2), GridAxis("Lg", 0.3, 1.0, 2),
+                        speed=100.0)
+    assert len(alone.curves) == 2
+    assert len(res.curves) == len(alone.curves)
+    assert sorted(round(float(c.frequency.max()), 3) for c in res.curves) == \
+        sorted(round(float(c.frequency.max()), 3) for c in alone.curves)
+    lo, span = np.array([0.0, 0.3]), np.array([100.0, 0.7])
+    zeros = _sign_change_zeros(table1, xaxis, yaxis, res.dataset, 100.0)
+    assert len(zeros) >= 4
+    for a, b, z in zeros:
+        assert any(_crosses(c, a, b, lo, span) for c in res.curves), (a, b)
+        # and through the zero itself (to the polyline's chord: < 1e-3 of the plane)
+        assert any(_near(np.column_stack([(c.x - lo[0]) / span[0], (c.y - lo[1]) / span[1]]),
+                         (z - lo) / span, 1e-3) for c in res.curves), (a, b, z)
+    assert res.boundary.missed_crossings == []
+    hh = [p for p in res.points if p.kind == "HH"]
+    assert len(hh) == 1 and sorted(hh[0].curves) == [0, 1]
+    # the HH point: two pairs on the axis at the two curves' frequencies (numpy)
+    e = eigenvalues(table1.with_values(Csh=hh[0].x, Lg=hh[0].y), 100.0).eigenvalues
+    on = np.sort(e[(e.imag > 0) & (np.abs(e.real) < 1e-8 * np.abs(e))].imag / (2 * np.pi))
+    assert on == pytest.approx(sorted(hh[0].frequency_hz), rel=1e-8)
+    ref = next(p for p in alone.points if p.kind == "HH")
+    assert (hh[0].x, hh[0].y) == pytest.approx((ref.x, ref.y), rel=1e-8)
+
+
+@pytest.mark.parametrize("count", [3, 5, 8, 20])
+def test_the_boundary_does_not_depend_on_the_map_count(table1, count):
+    from shimmylab.studies.boundary import hopf_curves
+
+    xaxis, yaxis = GridAxis("Csh", 0.0, 100.0, count), GridAxis("Lg", 0.3, 1.0, count)
+    ds = stability_map(table1, [xaxis, yaxis], speed=100.0)
+    res = hopf_curves(table1, xaxis, yaxis, speed=100.0, grid=ds)
+    assert len(res.curves) == 2 and res.missed_crossings == []
+    assert sorted(p.kind for p in res.points) == ["GH", "HH"]
+
+
+def test_a_sign_change_no_curve_explains_is_warned_naming_the_cells(table1, monkeypatch,
+                                                                    capsys, tmp_path):
+    """Where a curve cannot be traced through a sign change of the map, the result says so
+    (``missed_crossings``, a ``BoundaryWarning`` naming the cells, one ``warning:`` line in
+    ``shimmylab map``), never a silent missing curve. Here the tracer is made to fail on the
+    20-24 Hz mode: the 5 x 5 map's sign change at Csh = 100 between Lg = 0.65 and 0.825 m
+    is named, and so is the HH point whose second curve is missing."""
+    from shimmylab.cli import run
+    from shimmylab.studies import boundary
+
+    real = boundary._trace_pair
+
+    def failing(plane, u0, lam0, **kw):
+        if abs(lam0.imag) / (2 * np.pi) > 19.0:  # no curve for the 20-24 Hz mode
+            return u0[None], np.array([lam0]), plane.eigs(u0), False
+        return real(plane, u0, lam0, **kw)
+
+    monkeypatch.setattr(boundary, "_trace_pair", failing)
+    xaxis, yaxis = CSH_LG
+    ds = stability_map(table1, [xaxis, yaxis], speed=100.0)
+    with pytest.warns(boundary.BoundaryWarning) as caught:
+        res = boundary.hopf_curves(table1, xaxis, yaxis, speed=100.0, grid=ds)
+    assert len(res.curves) == 1
+    missed = [(tuple(a), tuple(b)) for a, b in res.missed_crossings]
+    assert ((100.0, 0.65), (100.0, 0.825)) in [
+        (tuple(np.round(a, 6)), tuple(np.round(b, 6))) for a, b in missed]
+    text = " ".join(str(w.message) for w in caught)
+    assert "Csh = 100" in text and "Lg = 0.65" in text and "Lg = 0.825" in text
+    hh = [p for p in res.points if p.kind == "HH"]
+    assert all(len(p.curves) == 1 for p in hh) and "HH" in text
+    assert all("\n" not in str(w.message) for w in caught)
+    code = run(["map", "--grid", "Csh=0:100:5", "--grid", "Lg=0.3:1:5", "--speed", "100",
+                "--out", str(tmp_path / "m.csv"), "--boundary", str(tmp_path / "b.csv")])
+    err = capsys.readouterr().err
+    assert code == 0
+    lines = [x for x in err.splitlines() if x.startswith("warning:")]
+    assert len(lines) == 2, err  # the map's crossings and the HH point, one line each
+    assert "Lg = 0.825" in lines[0] and "UserWarning" not in err and "BoundaryWarning" not in err

@@ -197,7 +197,10 @@ def map_cmd(source: SourceArg = None,
             workers: WorkersOpt = None, quiet: QuietOpt = False,
             allow_large: AllowLargeOpt = False) -> None:
     """Stability map: least stable mode over two axes, and the boundary curves."""
+    import warnings
+
     from shimmylab.api import Span, stability_map_of
+    from shimmylab.studies.boundary import BoundaryWarning
     from shimmylab.studies.sweeps import check_output_path
 
     if not out:
@@ -222,7 +225,9 @@ def map_cmd(source: SourceArg = None,
                          "shows the boundary; give a linear range to trace it)")
     # the same axes, as the API takes them (typed Any: they are keyword arguments)
     spans: dict[str, Any] = {a.name: Span(a.start, a.stop, a.count, a.log) for a in axes}
-    with progress_bar(quiet) as progress:
+    with progress_bar(quiet) as progress, warnings.catch_warnings():
+        # a curve that may be missing: one `warning:` line each, below (HopfCurves.missing)
+        warnings.simplefilter("ignore", BoundaryWarning)
         # the map (written to --out) and, for --boundary or --plot, its Hopf curves
         result = stability_map_of(gear, speed=speed, boundary=bool(boundary or plot),
                                   chunk=chunk, workers=workers, scheduler=scheduler, out=out,
@@ -244,6 +249,8 @@ def map_cmd(source: SourceArg = None,
     if boundary or (plot and not logged):
         msg += f"; {len(curves)} boundary curve(s)"
     print(msg)
+    for line in result.boundary.missing if result.boundary is not None else []:
+        print(f"warning: {line}", file=sys.stderr)
     _warn_unresolved(ds, out, "the least stable mode")
     _print_rules(gear)
 
@@ -258,10 +265,12 @@ def _write_curves(curves, axes: list[tuple[str, str]], path: str) -> None:
 
     ``axes``: (name, unit) of the x and y axes. ``mode [-]`` is the point's own
     (``BoundaryCurve.modes``: the rule of ``shimmylab critical``). With ``l1`` along a
-    curve, its ``l1 [-]`` and ``criticality [-]`` at each point (NaN and ``-`` where not
-    computed), and ``inside_unstable [-]``: another mode already unstable there.
+    curve, its ``l1 [state-scaled]`` (only its sign is comparable: ``boundary.L1_NOTE``)
+    and ``criticality [-]`` at each point (NaN and ``-`` where not computed), and
+    ``inside_unstable [-]``: another mode already unstable there.
     """
     from shimmylab._io import write_table
+    from shimmylab.studies.boundary import L1_UNIT
 
     (xname, xunit), (yname, yunit) = axes
 
@@ -277,7 +286,7 @@ def _write_curves(curves, axes: list[tuple[str, str]], path: str) -> None:
                        bool(inside[k]))
 
     write_table(path, [("curve", "-"), ("kind", "-"), ("mode", "-"), ("closed", "-"),
-                       (xname, xunit), (yname, yunit), ("frequency", "Hz"), ("l1", "-"),
+                       (xname, xunit), (yname, yunit), ("frequency", "Hz"), ("l1", L1_UNIT),
                        ("criticality", "-"), ("inside_unstable", "-")], rows())
 
 
@@ -342,7 +351,9 @@ def boundary_cmd(source: SourceArg = None,
                  set_: SetOpt = None, tire: TireOpt = None, option: OptionOpt = None,
                  json_: JsonOpt = False) -> None:
     """Hopf curves in a plane without a map: criticality along them, HH/GH/ZH points."""
-    from shimmylab.studies.boundary import hopf_curves
+    import warnings
+
+    from shimmylab.studies.boundary import BoundaryWarning, hopf_curves
 
     check_suffix("--out", out, ".csv")
     check_suffix("--points", points, ".csv")
@@ -356,8 +367,12 @@ def boundary_cmd(source: SourceArg = None,
     axes = _plane_axes(gear, grid)
     if speed is None and "V" not in (axes[0].name, axes[1].name):
         raise InputError("--speed: a plane of two parameters needs a fixed speed")
-    result = hopf_curves(gear, axes[0], axes[1], speed=speed, lines=lines,
-                         lyapunov=not no_lyapunov)
+    with warnings.catch_warnings():  # said in `warning:` lines, below
+        warnings.simplefilter("ignore", BoundaryWarning)
+        result = hopf_curves(gear, axes[0], axes[1], speed=speed, lines=lines,
+                             lyapunov=not no_lyapunov)
+    for line in result.missing:
+        print(f"warning: {line}", file=sys.stderr)
     if result.unresolved_lines:
         bad = result.unresolved_lines
         name = next(a.name for a in axes if a.name != "V")
@@ -411,10 +426,11 @@ def _write_hopf_curves(result, path: str) -> None:
 def _write_codim_two(result, path: str) -> None:
     """The codimension-two points as CSV: kind, where, frequencies, curves, l1, residual."""
     from shimmylab._io import write_table
+    from shimmylab.studies.boundary import L1_UNIT
 
     write_table(path, [("kind", "-"), (result.xname, result.xunit),
                        (result.yname, result.yunit), ("frequency", "Hz"), ("frequency2", "Hz"),
-                       ("curves", "-"), ("l1", "-"), ("residual", "1/s")],
+                       ("curves", "-"), ("l1", L1_UNIT), ("residual", "1/s")],
                 ((p.kind, p.x, p.y, p.frequency_hz[0],
                   p.frequency_hz[1] if len(p.frequency_hz) > 1 else float("nan"),
                   " ".join(map(str, p.curves)), p.l1, p.residual) for p in result.points))

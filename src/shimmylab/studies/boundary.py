@@ -3,10 +3,14 @@
 The boundary is found by pseudo-arclength continuation of the crossing
 condition ``Re(lambda(x, y)) = 0`` for the eigenvalue on the axis: it follows
 folds (a boundary that turns back in V) and closed loops, and starts from every
-exact crossing along V on a set of parameter lines and, when a
-:func:`~shimmylab.studies.maps.stability_map` is given, from every sign change
-of the growth rate between neighbouring map points, so it does not depend on
-the map grid except for features smaller than a cell between the seeding lines.
+exact crossing along V on a set of parameter lines (in a plane of two
+parameters, from the sign changes along as many scan lines), whatever a map's
+count. When a :func:`~shimmylab.studies.maps.stability_map` is given, every
+pair of neighbouring map cells whose growth rate changes sign must then have a
+traced curve crossing between them (:func:`_cover_map`): where none does, a
+curve is traced from the zero of the growth rate there, and where that fails
+too, :attr:`HopfCurves.missed_crossings` and a :class:`BoundaryWarning` name
+the cells: the curves never depend on the map's resolution in silence.
 Both directions of a curve are traced together (one batch of eigenvalue
 problems per Newton iteration).
 
@@ -25,7 +29,8 @@ on their defining equations:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import warnings
+from dataclasses import dataclass, field, replace
 from itertools import permutations
 from typing import Any
 
@@ -38,11 +43,27 @@ from shimmylab.linear.stability import MAX_SPEED, check_speed_range, critical_sp
 from shimmylab.models import Gear
 from shimmylab.models.base import PolyMatrix
 from shimmylab.results import Result
-from shimmylab.studies.maps import SPEED, Mapper, _split_axes
+from shimmylab.studies.maps import SPEED, Mapper, _eigvals, _split_axes
 from shimmylab.studies.sweeps import GridAxis
 
-__all__ = ["BoundaryCurve", "CodimTwoPoint", "HopfCurves", "boundary_curves", "curve_mode",
-           "hopf_curves"]
+__all__ = ["BoundaryCurve", "BoundaryWarning", "CodimTwoPoint", "HopfCurves", "L1_NOTE", "L1_UNIT",
+           "boundary_curves", "curve_mode", "hopf_curves"]
+
+
+class BoundaryWarning(UserWarning):
+    """A boundary curve may be missing: a sign change of a map's growth rate between
+    neighbouring cells that no traced curve crosses, or an HH point whose second curve
+    could not be traced (:attr:`HopfCurves.missing` holds the same lines)."""
+
+
+#: the unit written for l1 (CSV headers, DataFrame columns): not a unit of SI, see L1_NOTE
+L1_UNIT = "state-scaled"
+#: what l1's numbers mean (DataFrame attrs, docs)
+L1_NOTE = ("first Lyapunov coefficient by Kuznetsov's formula with the eigenvector normalised "
+           "<q, q> = 1 over the model's states in their SI units (m, rad, m/s, rad/s, ...): "
+           "its value depends on that scaling of the states, so only its sign (< 0 "
+           "supercritical, > 0 subcritical) and its zeros (GH points) are comparable across "
+           "models and parameters")
 
 
 # ----------------------------------------------------------------- results
@@ -73,9 +94,10 @@ class BoundaryCurve:
         of the gear at that point. A crossing the curve passes through gets the
         label ``critical`` gives it.
     l1 : ndarray or None
-        First Lyapunov coefficient at each point [-] (the normalisation of
-        :func:`shimmylab.linear.hopf.lyapunov_coefficient`; only its sign is
-        physical): < 0 supercritical, > 0 subcritical. None when not computed
+        First Lyapunov coefficient at each point [state-scaled: :data:`L1_UNIT`] (the
+        normalisation of :func:`shimmylab.linear.hopf.lyapunov_coefficient`): < 0
+        supercritical, > 0 subcritical. Only its sign and its zeros are comparable
+        across models and parameters (:data:`L1_NOTE`). None when not computed
         (:func:`boundary_curves`), for a divergence curve or a linear model.
     others_unstable : ndarray of bool or None
         Per point: another eigenvalue already has a positive real part there
@@ -147,13 +169,18 @@ class CodimTwoPoint:
     frequency_hz : tuple of float
         ``Im(lambda)/(2 pi)`` [Hz] of the pair(s) on the axis (two for HH).
     curves : tuple of int
-        Indices of the curves (in :attr:`HopfCurves.curves`) it lies on.
+        Indices of the curves (in :attr:`HopfCurves.curves`) it lies on, one per pair on
+        the axis: for HH the curve of each of its two pairs, ``(i, j)``, and ``(i, i)``
+        where one curve crosses itself (its two stretches through the point follow the
+        two pairs). An HH point with one index is one whose second pair's curve could not
+        be traced (the tracer then traces it from the point); :attr:`HopfCurves.missing`
+        and a :class:`BoundaryWarning` say so.
     residual : float
         Largest ``|Re lambda|`` [1/s] of the eigenvalues on the axis there: how
         exactly it is solved (at GH, ``l1`` itself is the other residual).
     l1 : float
-        First Lyapunov coefficient of the (first) pair there [-] (NaN for a
-        linear model).
+        First Lyapunov coefficient of the (first) pair there [state-scaled:
+        :data:`L1_UNIT`; only its sign is comparable] (NaN for a linear model).
     """
 
     kind: str
@@ -198,6 +225,15 @@ class HopfCurves(Result):
         The gear the curves are of: its source (preset name or file) and model.
     options : dict of str
         Its model options.
+    missed_crossings : list of ((float, float), (float, float))
+        With a map: the pairs of neighbouring resolved cells (``(x, y)`` of each, in the
+        axes' units) whose growth rate changes sign with no traced curve crossing between
+        them, even after a curve was traced from the zero there; empty when every sign
+        change of the map is explained (the normal case).
+    missing : list of str
+        One line for each way a curve may be missing (the ``missed_crossings``; an HH
+        point whose second curve could not be traced), each also a
+        :class:`BoundaryWarning`; empty normally.
     """
 
     curves: list[BoundaryCurve]
@@ -211,6 +247,9 @@ class HopfCurves(Result):
     source: str = ""
     model: str = ""
     options: dict[str, str] = field(default_factory=dict)
+    missed_crossings: list[tuple[tuple[float, float], tuple[float, float]]] = field(
+        default_factory=list)
+    missing: list[str] = field(default_factory=list)
     _figure = "shimmylab.plots.studies:hopf_curves_figure"
 
     def to_dict(self) -> dict[str, Any]:
@@ -219,6 +258,8 @@ class HopfCurves(Result):
                 "xname": self.xname, "yname": self.yname, "xunit": self.xunit,
                 "yunit": self.yunit, "speed": self.speed,
                 "unresolved_lines": list(self.unresolved_lines),
+                "missed_crossings": [[list(a), list(b)] for a, b in self.missed_crossings],
+                "missing": list(self.missing),
                 "curves": [c.to_dict() for c in self.curves],
                 "points": [p.to_dict() for p in self.points]}
 
@@ -226,7 +267,8 @@ class HopfCurves(Result):
         """The curves' points, one row each: curve, kind, mode, x, y, frequency, l1, criticality.
 
         ``mode`` is the point's own (:attr:`BoundaryCurve.modes`). Column names carry
-        the units (``V [m/s]``, ``frequency [Hz]``, ``l1 [-]``).
+        the units (``V [m/s]``, ``frequency [Hz]``, ``l1 [state-scaled]``: :data:`L1_UNIT`);
+        ``attrs["l1"]`` is :data:`L1_NOTE`.
         """
         import pandas as pd
 
@@ -235,22 +277,27 @@ class HopfCurves(Result):
                 for k, (x, y, f, crit, mode) in enumerate(zip(c.x, c.y, c.frequency,
                                                               c.criticality, c.point_modes,
                                                               strict=True))]
-        return pd.DataFrame(rows, columns=["curve", "kind", "mode",
-                                           f"{self.xname} [{self.xunit}]",
-                                           f"{self.yname} [{self.yunit}]", "frequency [Hz]",
-                                           "l1 [-]", "criticality"])
+        frame = pd.DataFrame(rows, columns=["curve", "kind", "mode",
+                                            f"{self.xname} [{self.xunit}]",
+                                            f"{self.yname} [{self.yunit}]", "frequency [Hz]",
+                                            f"l1 [{L1_UNIT}]", "criticality"])
+        frame.attrs["l1"] = L1_NOTE
+        return frame
 
     def points_frame(self) -> Any:
-        """The codimension-two points as a DataFrame (units in the column names)."""
+        """The codimension-two points as a DataFrame (units in the column names; ``l1``'s,
+        :data:`L1_UNIT`, explained in ``attrs["l1"]``)."""
         import pandas as pd
 
-        return pd.DataFrame(
+        frame = pd.DataFrame(
             [(p.kind, p.x, p.y, p.frequency_hz[0],
               p.frequency_hz[1] if len(p.frequency_hz) > 1 else np.nan,
               " ".join(map(str, p.curves)), p.l1, p.residual) for p in self.points],
             columns=["kind", f"{self.xname} [{self.xunit}]", f"{self.yname} [{self.yunit}]",
-                     "frequency [Hz]", "frequency2 [Hz]", "curves", "l1 [-]",
+                     "frequency [Hz]", "frequency2 [Hz]", "curves", f"l1 [{L1_UNIT}]",
                      "residual [1/s]"])
+        frame.attrs["l1"] = L1_NOTE
+        return frame
 
     def subcritical_fraction(self) -> float:
         """Fraction of the Hopf curves' points where the onset is subcritical [-].
@@ -321,6 +368,9 @@ class _Plane:
         #: seed lines (values of the parameter) the exact engine could not resolve
         self.unresolved_lines: list[float] = []
         self.seed_lines = 0
+        #: neighbouring map cells (real coordinates, and their growth rates [1/s]) whose
+        #: growth rate changes sign with no traced curve between them (:func:`_cover_map`)
+        self.missed: list[tuple[np.ndarray, np.ndarray, float, float]] = []
         #: Chebyshev interpolant of A's coefficients in the parameter of a (V, p) plane
         #: (:meth:`build_surrogate`), used while tracing when ``exact`` is False
         self.cheb: tuple[int, list[int], np.ndarray] | None = None
@@ -454,9 +504,19 @@ TRACE_CLOSE_TRAVEL = 4.0
 TRACE_CLOSE_DISTANCE = 0.5
 #: a seed point within this distance of a traced curve lies on it (2 % of the plane)
 SEED_ON_CURVE = 0.02
-#: a shading edge of the map is already traced when a curve passes within twice its length
-#: plus this margin (1 % of the plane)
+#: the zero of the growth rate between two map cells lies on a traced curve when one passes
+#: within this distance of it (1 % of the plane: several times the polyline's chord error,
+#: at most about 2e-3 for the largest step and the sharpest turn the tracer accepts) ...
 EDGE_ON_CURVE = 0.01
+#: ... following an eigenvalue of the same frequency there: | |Im| - |Im| | below this
+#: fraction of max(1, |lambda|) (another curve near it, as at an HH point, is another mode)
+EDGE_SAME_MODE = 0.01
+#: bisection steps locating the zero of the growth rate between two map cells, all pairs at
+#: once (2^-40 of the cell: far below EDGE_ON_CURVE)
+EDGE_BISECTIONS = 40
+#: at most this many curves are started from sign changes of a map that no traced curve
+#: explains (each bounds the tracer's work; beyond them, the rest are reported missing)
+MAX_MAP_SEEDS = 20
 
 
 #: the surrogate of A in a (V, p) plane: Chebyshev degrees tried and the relative size of
@@ -473,6 +533,9 @@ MAX_LINES = 10_000
 #: a codimension-two point is found again (on the other curve through it, or twice on a
 #: closed one) when within this distance of one already found (scaled plane)
 POINT_SAME = 1e-6
+#: two pairs of a codimension-two point are one when their |Im lambda| agree to this
+#: fraction of max(1, |Im|) (Newton's solutions agree to about 1e-10)
+POINT_SAME_PAIR = 1e-6
 #: Newton's method on a codimension-two point's equations: iterations and converged update
 POINT_NEWTON_ITERATIONS = 30
 POINT_NEWTON_STEP = 1e-13
@@ -666,16 +729,120 @@ def _scan_seeds(plane: _Plane, lines: int, samples: int = SCAN_SAMPLES):
 
 
 def _map_edges(plane: _Plane, grid: xr.Dataset):
-    """Grid edges across which the map's growth rate changes sign: (a, b) scaled."""
+    """Pairs of neighbouring resolved map cells whose growth rate changes sign (a marginal
+    or unresolved cell has no sign): (a, b) scaled, (K, 2) each, and their growth rates."""
     names = plane.names
-    sign = _signs(grid.growth_rate.transpose(*names).values)
+    growth = grid.growth_rate.transpose(*names).values
+    sign = _signs(growth)
     xs = (grid[names[0]].values - plane.lo[0]) / plane.span[0]
     ys = (grid[names[1]].values - plane.lo[1]) / plane.span[1]
+    a, b, ga, gb = [], [], [], []
     for axis in (0, 1):
         for i, j in np.argwhere(np.abs(np.diff(sign, axis=axis)) == 2):
-            a = np.array([xs[i], ys[j]])
-            b = np.array([xs[i + 1], ys[j]]) if axis == 0 else np.array([xs[i], ys[j + 1]])
-            yield a, b
+            k, m = (i + 1, j) if axis == 0 else (i, j + 1)
+            a.append((xs[i], ys[j]))
+            b.append((xs[k], ys[m]))
+            ga.append(growth[i, j])
+            gb.append(growth[k, m])
+    return (np.array(a, float).reshape(-1, 2), np.array(b, float).reshape(-1, 2),
+            np.array(ga, float), np.array(gb, float))
+
+
+def _edge_zeros(plane: _Plane, a: np.ndarray, b: np.ndarray, sa: np.ndarray):
+    """The zero of the largest real part on each segment a-b (K, 2 scaled; ``sa`` its sign
+    at a): bisection, all segments at once. Returns the points and the eigenvalue of the
+    largest real part there (the one on the axis)."""
+    lo, hi = a.copy(), b.copy()
+    with np.errstate(all="ignore"):  # a matrix that cannot be solved: NaN, no sign
+        for _ in range(EDGE_BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            same = np.sign(_eigvals(plane.matrices(mid)).real.max(axis=1)) == sa
+            lo = np.where(same[:, None], mid, lo)
+            hi = np.where(same[:, None], hi, mid)
+        u = 0.5 * (lo + hi)
+        eigs = _eigvals(plane.matrices(u))
+        lam = eigs[np.arange(len(u)), np.argmax(np.nan_to_num(eigs.real, nan=-np.inf), axis=1)]
+    return u, lam
+
+
+def _cut(pts: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Which segments a-b (K, 2) each polyline segment of ``pts`` cuts or touches: (K, M)."""
+    p, q = pts[:-1][None], pts[1:][None]
+    a, b = a[:, None], b[:, None]
+
+    def orient(u, v, w):
+        return ((v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1])
+                - (v[..., 1] - u[..., 1]) * (w[..., 0] - u[..., 0]))
+
+    return (orient(a, b, p) * orient(a, b, q) <= 0) & (orient(p, q, a) * orient(p, q, b) <= 0)
+
+
+def _on_curve(raw: _Raw, u: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """Which points u (K, 2) lie on the traced curve: within :data:`EDGE_ON_CURVE` of its
+    polyline where it follows an eigenvalue of their ``lam``'s frequency
+    (:data:`EDGE_SAME_MODE`)."""
+    if len(raw.pts) < 2:
+        return np.zeros(len(u), bool)
+    a, ab = raw.pts[:-1][None], (raw.pts[1:] - raw.pts[:-1])[None]
+    t = np.clip(((u[:, None] - a) * ab).sum(axis=2)
+                / np.maximum((ab * ab).sum(axis=2), 1e-300), 0.0, 1.0)
+    dist = np.linalg.norm(a + t[..., None] * ab - u[:, None], axis=2)
+    im = np.abs(raw.lams.imag)
+    freq = im[:-1][None] + t * (im[1:] - im[:-1])[None]
+    same = (np.abs(freq - np.abs(lam.imag)[:, None])
+            < EDGE_SAME_MODE * np.maximum(1.0, np.abs(lam))[:, None])
+    return np.any((dist < EDGE_ON_CURVE) & same, axis=1)
+
+
+def _boundary_points(raw: _Raw) -> np.ndarray:
+    """Per point of a traced curve: every other eigenvalue is stable there (the curve is
+    the gear's stability boundary, not a mode's inside the unstable region)."""
+    return ~_others_unstable(raw)
+
+
+def _cover_map(plane: _Plane, grid: xr.Dataset, raws: list[_Raw], follow) -> None:
+    """Every sign change of the map's growth rate between neighbouring cells has a traced
+    curve crossing between the two cells; where none does, one is traced from the zero
+    there, and where that fails too the pair is recorded (``plane.missed``).
+
+    A pair is explained by a curve segment that cuts the segment between the cells where
+    the curve is the gear's stability boundary (every other mode stable), else by a curve
+    through the zero of the largest real part between them (bisection) that follows a mode
+    of that frequency (:func:`_on_curve`).
+    """
+    a, b, ga, gb = _map_edges(plane, grid)
+    if not len(a):
+        return
+    ok = np.zeros(len(a), bool)
+    for r in raws:
+        if len(r.pts) >= 2:
+            edge = _boundary_points(r)
+            ok |= np.any(_cut(r.pts, a, b) & (edge[:-1] | edge[1:])[None], axis=1)
+    rest = np.flatnonzero(~ok)
+    if not len(rest):
+        return
+    u, lam = _edge_zeros(plane, a[rest], b[rest], np.sign(ga[rest]))
+    for r in raws:
+        ok[rest] |= _on_curve(r, u, lam)
+    seeds = 0
+    for n, k in enumerate(rest):
+        if ok[k]:
+            continue
+        if any(_on_curve(r, u[n:n + 1], lam[n:n + 1])[0] for r in raws):
+            ok[k] = True
+            continue
+        if seeds >= MAX_MAP_SEEDS:
+            continue
+        seeds += 1
+        u0 = _on_edge(plane, a[k], b[k])
+        if u0 is None:
+            u0 = u[n]
+        eigs = plane.eigs(u0)[0]
+        count = len(raws)
+        follow(u0, eigs[np.argmax(eigs.real)], 0.0)
+        ok[k] = len(raws) > count and bool(_on_curve(raws[-1], u[n:n + 1], lam[n:n + 1])[0])
+    plane.missed = [(plane.real(a[k]), plane.real(b[k]), float(ga[k]), float(gb[k]))
+                    for k in np.flatnonzero(~ok)]
 
 
 def _on_edge(plane: _Plane, a: np.ndarray, b: np.ndarray):
@@ -718,7 +885,8 @@ class _Raw:
 
 def _trace_all(plane: _Plane, xaxis: GridAxis, yaxis: GridAxis, grid: xr.Dataset | None,
                lines: int) -> list[_Raw]:
-    """Every curve: from the exact seeds, then from the map's unexplained sign changes."""
+    """Every curve: from the exact seeds (or the scan's, in a plane of two parameters), then
+    from the sign changes of the map that no curve crosses between their cells."""
     raws: list[_Raw] = []
     plane.exact = not (plane.cheb is not None or plane.build_surrogate())
 
@@ -734,19 +902,11 @@ def _trace_all(plane: _Plane, xaxis: GridAxis, yaxis: GridAxis, grid: xr.Dataset
 
     for u0, lam0, tol in _exact_seeds(plane, xaxis, yaxis, lines):
         follow(u0, lam0, tol)
-    if SPEED not in plane.names and grid is None:
+    if SPEED not in plane.names:  # with a map or not: the lines do not depend on its count
         for u0, lam0, tol in _scan_seeds(plane, lines):
             follow(u0, lam0, tol)
     if grid is not None:
-        for a, b in _map_edges(plane, grid):
-            mid = 0.5 * (a + b)
-            if any(_near(r.pts, mid, 2 * float(np.linalg.norm(b - a)) + EDGE_ON_CURVE)
-                   for r in raws):
-                continue  # the shading boundary here is already traced
-            u0 = _on_edge(plane, a, b)
-            if u0 is not None:
-                eigs = plane.eigs(u0)[0]
-                follow(u0, eigs[np.argmax(eigs.real)])
+        _cover_map(plane, grid, raws, follow)
     if not plane.exact:
         plane.exact = True
         raws = [piece for r in raws for piece in _polish(plane, r)]
@@ -789,12 +949,18 @@ def _polish(plane: _Plane, raw: _Raw) -> list[_Raw]:
 OTHERS_UNSTABLE = 1e-9
 
 
+def _others_unstable(raw: _Raw) -> np.ndarray:
+    """Per point of a traced curve: another eigenvalue is unstable there (OTHERS_UNSTABLE)."""
+    hopf = raw.hopf
+    return np.array([bool(np.any(_others(row, lam, hopf).real > OTHERS_UNSTABLE
+                                 * max(1.0, float(np.abs(row).max()))))
+                     for row, lam in zip(raw.eigs, raw.lams, strict=True)], bool)
+
+
 def _make_curve(plane: _Plane, raw: _Raw, l1: np.ndarray | None = None) -> BoundaryCurve:
     z = plane.real(raw.pts)
     hopf = raw.hopf
-    others = np.array([bool(np.any(_others(row, lam, hopf).real > OTHERS_UNSTABLE
-                                       * max(1.0, float(np.abs(row).max()))))
-                       for row, lam in zip(raw.eigs, raw.lams, strict=True)])
+    others = _others_unstable(raw)
     frequency = np.abs(raw.lams.imag) / (2 * np.pi)
     modes = _point_modes(plane, raw.pts, frequency)
     return BoundaryCurve(x=z[:, 0], y=z[:, 1], frequency=frequency,
@@ -840,9 +1006,10 @@ def boundary_curves(gear: Gear, xaxis: GridAxis, yaxis: GridAxis, *,
     speed : float, optional
         Fixed speed [m/s] if neither axis is ``V``.
     grid : xarray.Dataset, optional
-        A :func:`~shimmylab.studies.maps.stability_map` over the same plane;
-        its sign changes seed the continuation (so boundaries of the map's
-        shading are all traced).
+        A :func:`~shimmylab.studies.maps.stability_map` over the same plane: every
+        sign change of its growth rate between neighbouring cells gets a curve
+        crossing between them (traced from the zero there where no seed found it);
+        one that cannot be traced is named in a :class:`BoundaryWarning`.
     lines : int
         Parameter lines along which the exact V-crossings seed the
         continuation (when one axis is V).
@@ -857,7 +1024,12 @@ def boundary_curves(gear: Gear, xaxis: GridAxis, yaxis: GridAxis, *,
     """
     check_linear_axes(xaxis, yaxis)
     plane = _Plane(gear, xaxis, yaxis, speed, mapper)
-    return [_make_curve(plane, r) for r in _trace_all(plane, xaxis, yaxis, grid, lines)]
+    curves = [_make_curve(plane, r) for r in _trace_all(plane, xaxis, yaxis, grid, lines)]
+    units = [("m/s" if a.name == SPEED else gear.model.Parameters.unit(a.name))
+             for a in (xaxis, yaxis)]
+    for line in _missed_lines(plane, units):
+        warnings.warn(line, BoundaryWarning, stacklevel=2)
+    return curves
 
 
 # ----------------------------------------------------------------- codimension two
@@ -1085,13 +1257,24 @@ def hopf_curves(gear: Gear, xaxis: GridAxis, yaxis: GridAxis, *, speed: float | 
     mapper : callable, optional
         As for :func:`~shimmylab.studies.maps.stability_map`.
     grid : xarray.Dataset, optional
-        A stability map of the same plane, for extra seeds (not needed).
+        A stability map of the same plane: every sign change of its growth rate between
+        neighbouring cells is checked to have a curve crossing between them, and gets
+        one traced from the zero there where none does; one that still has none is
+        listed in :attr:`HopfCurves.missed_crossings` (and :attr:`HopfCurves.missing`,
+        a :class:`BoundaryWarning`). Not needed: the seeds do not depend on it.
     lyapunov : bool
         Compute ``l1`` along the curves and the GH points (False: HH and ZH only).
 
     Returns
     -------
     HopfCurves
+        An HH point found on one curve only gets the curve of its second pair traced
+        from the point (:attr:`CodimTwoPoint.curves`).
+
+    Warns
+    -----
+    BoundaryWarning
+        One line for each entry of :attr:`HopfCurves.missing`: a curve may be missing.
     """
     _split_axes([xaxis, yaxis], speed)  # a speed given iff no V axis, finite and >= 0
     if speed is not None and speed > MAX_SPEED:
@@ -1114,30 +1297,119 @@ def hopf_curves(gear: Gear, xaxis: GridAxis, yaxis: GridAxis, *, speed: float | 
     curves: list[BoundaryCurve] = []
     points: list[CodimTwoPoint] = []
     where: list[np.ndarray] = []
-    for i, raw in enumerate(raws):
+    pairs: list[list[tuple[float, int]]] = []   # per point: (|Im| of a pair, its curve)
+    pair_lams: list[np.ndarray] = []            # per point: the eigenvalues on the axis
+    tried: set[int] = set()
+    units = [("m/s" if a.name == SPEED else gear.model.Parameters.unit(a.name))
+             for a in (xaxis, yaxis)]
+    i = 0
+    while i < len(raws):
+        raw = raws[i]
         l1 = None
         if lyapunov and raw.hopf:
             values, linear = _l1_points(plane, raw.pts, raw.lams)
             l1 = None if linear else values
         curves.append(_make_curve(plane, raw, l1))
         for kind, u, lam, res, l1u in _codim_two(plane, raw, l1, i):
+            followed = float(abs(lam[0].imag))
             same = [j for j, p in enumerate(points) if p.kind == kind
                     and np.linalg.norm(where[j] - u) < POINT_SAME]
             if same:
-                old = points[same[0]]
-                if i not in old.curves:
-                    points[same[0]] = CodimTwoPoint(old.kind, old.x, old.y, old.frequency_hz,
-                                                    (*old.curves, i), old.residual, old.l1)
+                j = same[0]
+                pairs[j] = _point_pairs(pairs[j], followed, i)
+                points[j] = replace(points[j], curves=tuple(c for _f, c in pairs[j]))
                 continue
             z = plane.real(u)
             freq = tuple(float(abs(x.imag) / (2 * np.pi)) for x in lam if abs(x.imag) > 0)
             points.append(CodimTwoPoint(kind, float(z[0]), float(z[1]), freq, (i,),
                                         float(res), float(l1u)))
             where.append(u)
+            pairs.append([(followed, i)])
+            pair_lams.append(np.asarray(lam))
+        i += 1
+        if i == len(raws):  # every curve done: an HH point on one curve lies on another
+            for j in [j for j, p in enumerate(points) if p.kind == "HH"
+                      and len(pairs[j]) == 1 and j not in tried]:
+                tried.add(j)
+                _second_curve(plane, raws, j, where[j], pairs, pair_lams[j])
+                points[j] = replace(points[j], curves=tuple(c for _f, c in pairs[j]))
+    missing = _missed_lines(plane, units)
+    for j, p in enumerate(points):
+        if p.kind == "HH" and len(pairs[j]) == 1:
+            second = next(float(abs(x.imag) / (2 * np.pi)) for x in pair_lams[j][1:])
+            missing.append(f"the HH point at {_where(plane, where[j], units)} "
+                           f"({' and '.join(f'{f:.4g} Hz' for f in p.frequency_hz)}) lies on "
+                           f"curve {p.curves[0]} only: the curve of its {second:.4g} Hz pair "
+                           "could not be traced, so a boundary curve may be missing there")
+    for line in missing:
+        warnings.warn(line, BoundaryWarning, stacklevel=2)
     order = sorted(range(len(points)), key=lambda j: (points[j].kind, points[j].x))
-    units = [("m/s" if a.name == SPEED else gear.model.Parameters.unit(a.name))
-             for a in (xaxis, yaxis)]
     return HopfCurves(curves=curves, points=[points[j] for j in order], xname=xaxis.name,
                       yname=yaxis.name, xunit=units[0], yunit=units[1], speed=speed,
                       unresolved_lines=plane.unresolved_lines, source=gear.source,
-                      model=gear.model.name, options=dict(gear.options))
+                      model=gear.model.name, options=dict(gear.options),
+                      missed_crossings=[((float(a[0]), float(a[1])), (float(b[0]), float(b[1])))
+                                        for a, b, _ga, _gb in plane.missed],
+                      missing=missing)
+
+
+def _point_pairs(pairs: list[tuple[float, int]], followed: float,
+                 curve: int) -> list[tuple[float, int]]:
+    """The pairs of a codimension-two point, found again on ``curve`` following the pair of
+    frequency ``followed`` (|Im lambda| [1/s]).
+
+    A pair already listed (the same point found twice on a closed curve, at its seam, or on
+    a curve traced twice) is not listed again; the other pair of an HH point is, with its
+    curve, which is the first pair's curve again where one curve crosses itself (its two
+    stretches through the point follow the two pairs): ``curves == (i, i)``.
+    """
+    if any(abs(f - followed) <= POINT_SAME_PAIR * max(1.0, followed) for f, _c in pairs):
+        return pairs
+    return [*pairs, (followed, curve)]
+
+
+def _second_curve(plane: _Plane, raws: list[_Raw], j: int, u: np.ndarray,
+                  pairs: list[list[tuple[float, int]]], lams: np.ndarray) -> None:
+    """The curve of the second pair of an HH point found on one curve only: a traced curve
+    through the point following that pair, else one traced from the point (appended to
+    ``raws``); ``pairs[j]`` gets it. Nothing where it cannot be traced (said by the caller).
+    """
+    followed = pairs[j][0][0]
+    other = next((x for x in lams if abs(abs(x.imag) - followed)
+                  > POINT_SAME_PAIR * max(1.0, followed)), None)
+    if other is None:
+        return
+    other = complex(other.real, abs(other.imag))
+    hit = [k for k, r in enumerate(raws) if _on_curve(r, u[None], np.array([other]))[0]]
+    if not hit:
+        pts, lams_, eigs, closed = _trace_pair(plane, u, other)
+        if len(pts) < 2:
+            return
+        raws.append(_Raw(pts, lams_, eigs, closed))
+        hit = [len(raws) - 1]
+    pairs[j] = _point_pairs(pairs[j], float(abs(other.imag)), hit[0])
+
+
+def _where(plane: _Plane, u: np.ndarray, units: list[str]) -> str:
+    """A scaled point as text: ``Csh = 100 N m s/rad, Lg = 0.65 m``."""
+    z = plane.real(u)
+    return ", ".join(f"{n} = {v:.6g} {unit}".rstrip()
+                     for n, v, unit in zip(plane.names, z, units, strict=True))
+
+
+#: pairs of neighbouring map cells a warning names (the rest are counted)
+MISSED_SHOWN = 3
+
+
+def _missed_lines(plane: _Plane, units: list[str]) -> list[str]:
+    """One line naming the map cells between which no traced curve crosses (or none)."""
+    if not plane.missed:
+        return []
+    shown = "; ".join(
+        f"{_where(plane, (a - plane.lo) / plane.span, units)} ({ga:+.4g} 1/s) and "
+        f"{_where(plane, (b - plane.lo) / plane.span, units)} ({gb:+.4g} 1/s)"
+        for a, b, ga, gb in plane.missed[:MISSED_SHOWN])
+    more = len(plane.missed) - MISSED_SHOWN
+    return [f"the map's growth rate changes sign between {len(plane.missed)} pair(s) of "
+            "neighbouring cells with no traced curve crossing between them, so a boundary "
+            f"curve may be missing there: {shown}" + (f"; and {more} more" if more > 0 else "")]

@@ -12,12 +12,15 @@ least stable mode (the eigenvalue with the largest real part):
   eigenvalue).
 
 The *boundary* is found separately, by pseudo-arclength continuation of the
-crossing condition ``Re(lambda(x, y)) = 0`` for the eigenvalue on the axis:
-it follows folds (a boundary that turns back in V) and closed loops, and
-starts from every exact crossing along V on a set of parameter lines and from
-every sign change of the growth rate between neighbouring map points, so it
-does not depend on the map grid except for features smaller than a cell
-between the seeding lines.
+crossing condition ``Re(lambda(x, y)) = 0`` for the eigenvalue on the axis
+(:mod:`shimmylab.studies.boundary`): it follows folds (a boundary that turns
+back in V) and closed loops, and starts from every exact crossing along V on a
+set of parameter lines (in a plane of two parameters, from the sign changes
+along scan lines), whatever the map's count; then every pair of neighbouring
+map cells whose growth rate changes sign must have a traced curve crossing
+between them: where none does, one is traced from the zero there, and where
+that fails a ``BoundaryWarning`` names the cells. The boundary does not depend
+on the map's resolution in silence.
 """
 
 from __future__ import annotations
