@@ -148,7 +148,9 @@ class Crossing:
         (:mod:`shimmylab.nonlinear`); None for divergence crossings, for
         models without nonlinear terms, and from the batch engine.
     lyapunov_coefficient : float or None
-        The first Lyapunov coefficient l1 (normalisation <q, q> = 1).
+        The first Lyapunov coefficient l1 (normalisation <q, q> = 1 over the
+        states in their SI units): state-scaled, so only its sign (< 0
+        supercritical) and zeros compare across models and parameters.
     mode : str or None
         What the crossing mode is ("torsion", "lateral bending", "tire", ...):
         the dominant degree of freedom of its shape at the crossing
