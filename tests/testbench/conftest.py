@@ -31,3 +31,18 @@ def sigma_campaign(tmp_path_factory):
     folder = tmp_path_factory.mktemp("sigma") / "campaign"
     return rig_campaign(load_source("xiao2025-table2", sets=["sigma=0.15"]), folder,
                         speeds=(5, 15, 25), duration=0.5, impact=20.0, noise=1e-6, fs=20000.0)
+
+
+@pytest.fixture(scope="session")
+def convex_campaign(tmp_path_factory):
+    """Impact runs of the Table 1 gear at 40 to 140 m/s: damping falling convexly to 0.01."""
+    folder = tmp_path_factory.mktemp("convex") / "campaign"
+    return rig_campaign(load_source("xiao2025-table1"), folder, speeds=(40, 80, 120, 140),
+                        duration=2.0, impact=1.0)
+
+
+@pytest.fixture(scope="session")
+def paper_campaign(tmp_path_factory):
+    """`shimmylab rig simulate` defaults (Table 2 gear, noise 1e-5 m/s) at 5 and 30 m/s."""
+    folder = tmp_path_factory.mktemp("paper") / "campaign"
+    return rig_campaign(load_source("xiao2025-table2"), folder, speeds=(5.0, 30.0))

@@ -89,6 +89,71 @@ def test_extrapolation_of_a_linear_damping_trend():
     assert list(r.to_pandas()["speed_m_s"]) == list(v)
     rising = extrapolate_damping(v, 0.01 + 0.001 * v)
     assert np.isnan(rising.critical_speed_m_s)  # damping grows: no crossing ahead
+    assert r.method == "fit" and rising.method == "none"
+
+
+def test_convex_damping_is_extrapolated_with_the_trend_of_the_highest_speeds():
+    """A linear fit of all runs that reaches zero inside the tested range, where the measured
+    damping is still positive, is not the estimate: the line through the two highest speeds
+    is extrapolated, a lower bound of a convex damping curve (the tester's finding: 133.9 m/s
+    reported as no crossing, with damping 0.0105 at 140 m/s)."""
+    v = np.array([40.0, 80.0, 120.0, 140.0])
+    zeta = 0.001 * (150.0 - v) + 3e-5 * (150.0 - v) ** 2     # convex, zero at 150 m/s
+    r = extrapolate_damping(v, zeta)
+    slope = np.sum((v - v.mean()) * (zeta - zeta.mean())) / np.sum((v - v.mean()) ** 2)
+    assert r.fit_zero_m_s == pytest.approx(v.mean() - zeta.mean() / slope, rel=1e-12)
+    assert v[0] < r.fit_zero_m_s < v[-1]                     # the fit crosses inside
+    secant = 140.0 + zeta[-1] * 20.0 / (zeta[-2] - zeta[-1])
+    assert r.method == "highest speeds" and r.lower_bound
+    assert r.critical_speed_m_s == pytest.approx(secant, rel=1e-12)
+    assert v[-1] < r.critical_speed_m_s < 150.0               # beyond the tests, below the truth
+    assert np.isnan(r.std_m_s) and "no statistical uncertainty" in r.note
+    assert "inside the tested range" in r.note and "lower bound" in r.note
+    assert np.polyval(r.trend_coefficients, r.critical_speed_m_s) == pytest.approx(0, abs=1e-15)
+    # repeated runs at the two highest speeds give the line a statistical uncertainty
+    rv = np.r_[v, 120.0, 140.0]
+    rz = np.r_[zeta, zeta[-2] + 1e-3, zeta[-1] - 1e-3]
+    rep = extrapolate_damping(rv, rz)
+    assert rep.method == "highest speeds" and 0 < rep.std_m_s < 10
+    # a linear trend stays the fit of all runs
+    assert extrapolate_damping(v, 0.002 * (150.0 - v) + 1e-4 * np.array([1, -1, 1, -1])
+                               ).method == "fit"
+
+
+def test_damping_changing_sign_is_interpolated_and_none_is_explained():
+    v = [60.0, 80.0, 100.0, 120.0]
+    r = extrapolate_damping(v, [0.05, 0.03, 0.01, -0.02])
+    assert r.method == "interpolated"
+    assert r.critical_speed_m_s == pytest.approx(100.0 + 20.0 * 0.01 / 0.03, rel=1e-12)
+    below = extrapolate_damping(v, [-0.01, -0.02, -0.03, -0.04])
+    assert below.method == "none" and np.isnan(below.critical_speed_m_s)
+    assert "below the tested speeds" in below.note
+    rising = extrapolate_damping(v, [0.01, 0.02, 0.03, 0.04])
+    assert rising.method == "none" and "does not fall to zero" in rising.note
+    # the fit crosses inside but the two highest speeds do not fall: no estimate, said why
+    flat = extrapolate_damping([40.0, 80.0, 120.0, 140.0], [0.3, 0.1, 0.02, 0.02])
+    assert flat.method == "none" and "does not fall between the two highest" in flat.note
+    assert flat.to_dict()["critical_speed_m_s"] is None
+
+
+def test_correlate_on_a_convexly_falling_rig_campaign(convex_campaign, capsys):
+    """The tester's campaign: Table 1 gear at 40, 80, 120, 140 m/s."""
+    truth = load_source("xiao2025-table1")
+    true_vcr = critical_speeds(truth, nonlinear=False).critical_speed_m_s
+    assert run(["test", "correlate", str(convex_campaign), "xiao2025-table1", "--json"]) == 0
+    e = json.loads(capsys.readouterr().out)["extrapolation"]
+    assert e["method"] == "highest speeds" and e["lower_bound"]
+    assert e["fit_zero_m_s"] < 140.0 < e["critical_speed_m_s"] < true_vcr
+    assert e["critical_speed_m_s"] > 0.97 * true_vcr
+    z = dict(zip(e["speeds_m_s"], e["damping_ratios"], strict=True))
+    assert e["critical_speed_m_s"] == pytest.approx(140 + z[140] * 20 / (z[120] - z[140]),
+                                                    rel=1e-9)
+    assert run(["test", "correlate", str(convex_campaign), "xiao2025-table1"]) == 0
+    out = capsys.readouterr().out
+    assert "no zero crossing" not in out
+    assert ("| test damping, extrapolation of the two highest speeds (120, 140 m/s) | "
+            f"{e['critical_speed_m_s']:.2f} (no statistical uncertainty), a lower bound |") in out
+    assert f"reaches zero at {e['fit_zero_m_s']:.4g} m/s, inside the tested range" in out
 
 
 def test_identified_modes_equal_the_true_eigenvalues(seed_campaign):

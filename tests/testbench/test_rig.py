@@ -89,6 +89,36 @@ def test_spectra_and_summary_commands(campaign, tmp_path, capsys):
     assert (out / "trends.png").read_bytes()[:4] == b"\x89PNG"
 
 
+def test_summary_of_the_default_campaign_takes_no_noise_peak(paper_campaign, tmp_path, capsys):
+    """The tester's finding: at 5 m/s the largest acceleration peak in the full band is noise
+    near 1 kHz (white velocity noise rises as f); the summary reports the forced harmonic and
+    flags the noise peak in the table and the figures."""
+    import inspect
+
+    from shimmylab.cli.testbench import test_summary
+    from shimmylab.testbench.spectra import NOISE_FACTOR
+
+    assert inspect.signature(test_summary).parameters["min_snr"].default == NOISE_FACTOR
+    out = tmp_path / "summ"
+    assert run(["test", "summary", str(paper_campaign), "--out", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    rows = list(csv.DictReader((out / "summary.csv").open()))
+    slow, fast = rows
+    f_rot = 5.0 / (2 * np.pi * 0.5)                  # the flywheel's rotation at 5 m/s
+    fa = float(slow["acceleration_frequency [Hz]"])
+    assert min(abs(fa - k * f_rot) for k in (1, 2, 3)) < 0.05   # a run-out harmonic
+    assert float(slow["acceleration_snr [-]"]) > NOISE_FACTOR
+    # the reference is that harmonic: the ratio at 30 m/s by the independent route, the largest
+    # peak below 200 Hz (far from the noise) of each run
+    a5, a30 = (find_peaks(amplitude_spectrum(r.load(), quantity="acceleration"), count=1,
+                          fmax=200.0)[0].amplitude for r in read_manifest(str(paper_campaign)))
+    assert float(fast["acceleration_ratio [-]"]) == pytest.approx(a30 / a5, rel=1e-12)
+    md = (out / "summary.md").read_text()
+    assert "- 5 m/s, acceleration: " in md and f"| {a5:.4g} * |" in md
+    assert "standing at least 10 times above the noise floor" in md
+    assert {"trends.png", "spectra-5ms.png", "spectra-30ms.png"} <= {p.name for p in out.iterdir()}
+
+
 @pytest.mark.parametrize("args, fragment", [
     (["test", "spectra", "MISSING.uff"], "no such file"),
     (["test", "spectra", "X.txt"], "unsupported file type"),
@@ -107,6 +137,8 @@ def test_spectra_and_summary_commands(campaign, tmp_path, capsys):
     (["test", "summary", "MISSING.toml", "--out", "OUT"], "no such file"),
     (["test", "summary", "CAMPAIGN", "--out", "OUT", "--fmax", "-3"], "--fmax: must be positive"),
     (["test", "summary", "CAMPAIGN", "--out", "OUT", "--fmax", "nan"], "--fmax: must be a"),
+    (["test", "summary", "CAMPAIGN", "--out", "OUT", "--min-snr", "-1"],
+     "--min-snr: must be at least 0"),
     (["test", "summary", "CAMPAIGN", "--out", "AFILE"], "exists and is not a folder"),
     (["test", "summary", "CAMPAIGN", "--out", "AFILE/sub"], "is not a folder"),
     (["rig", "simulate", "--out", "OUT", "--speeds", "5,-1"], "--speeds"),

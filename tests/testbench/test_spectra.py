@@ -11,13 +11,14 @@ import numpy as np
 import pytest
 
 from shimmylab import InputError
-from shimmylab.testbench.files import Channel, read_manifest
+from shimmylab.testbench.files import Channel, read_manifest, write_uff
 from shimmylab.testbench.spectra import (
     DEFAULT_HIGHPASS_HZ,
     Spectrum,
     amplitude_spectrum,
     campaign_summary,
     find_peaks,
+    noise_floor,
     psd,
 )
 
@@ -153,7 +154,7 @@ def test_typed_results():
     assert len(s.to_dict()["amplitude"]) == s.frequency.size
     peaks = find_peaks(s, count=2)
     df = peaks.to_pandas()
-    assert list(df.columns) == ["frequency_hz", "amplitude", "prominence", "bin"]
+    assert list(df.columns) == ["frequency_hz", "amplitude", "prominence", "bin", "noise_floor"]
     assert df["amplitude"].iloc[0] == peaks[0].amplitude
     assert peaks.to_dict()["peaks"][0]["frequency_hz"] == peaks[0].frequency_hz
 
@@ -177,6 +178,87 @@ def test_campaign_summary(campaign):
     assert list(df.columns)[:4] == ["speed_m_s", "file", "channel", "displacement_amplitude_m"]
     with pytest.raises(InputError, match="fmax: must be positive"):
         campaign_summary(runs, fmax=-1.0)
+
+
+def noisy_velocity(tone_m_s=0.0, freq=4.8, noise=1e-5, seed=0, fs=2000.0, seconds=4.0):
+    """A vibrometer velocity record: white noise (std ``noise`` m/s) and a tone."""
+    t = np.arange(int(fs * seconds)) / fs
+    x = tone_m_s * np.sin(2 * np.pi * freq * t + 0.4)
+    return Channel("strut_y", "velocity", 1 / fs,
+                   x + np.random.default_rng(seed).normal(0, noise, t.size))
+
+
+def test_noise_floor_and_peaks_below_noise():
+    """White velocity noise rises as f in the acceleration spectrum: its largest bin near the
+    Nyquist frequency outgrows a forced tone at 4.8 Hz but stands only a few times above the
+    noise floor; the tone stands far above it."""
+    a = 4e-5                                      # m/s: the 5 m/s run of the tester's campaign
+    ch = noisy_velocity(a)
+    s = amplitude_spectrum(ch, quantity="acceleration")
+    (raw,) = find_peaks(s, count=1)
+    assert raw.frequency_hz > 500                  # the largest peak is noise
+    kept = find_peaks(s, count=1, min_snr=10)
+    (pk,) = kept
+    assert pk.frequency_hz == pytest.approx(4.8, abs=0.03)  # an eighth of a bin, in noise
+    assert pk.amplitude == pytest.approx(2 * np.pi * 4.8 * a, rel=0.03)
+    assert pk.snr > 100 and raw.snr < 10
+    assert kept.below_noise[0] == raw
+    # the floor: white noise of std sigma gives each bin of the single-segment Hann spectrum
+    # 2 |X| / sum(w) a Rayleigh amplitude of scale (2 / sum w) sigma sqrt(sum(w^2) / 2)
+    # = sigma sqrt(3 / n) (sum w = n/2, sum w^2 = 3n/8), whose lower quartile is
+    # scale sqrt(2 ln(4/3)) - checked on the velocity spectrum of noise alone
+    quiet = amplitude_spectrum(noisy_velocity(0.0, seed=1))
+    n = ch.data.size
+    expected = 1e-5 * np.sqrt(3 / n) * np.sqrt(2 * np.log(4 / 3))
+    fl = noise_floor(quiet)
+    assert np.isnan(fl[0]) and np.nanmedian(fl) == pytest.approx(expected, rel=0.05)
+    # converted spectra: the floor follows the f^k of the conversion
+    acc = noise_floor(amplitude_spectrum(noisy_velocity(0.0, seed=1), quantity="acceleration"))
+    mid = slice(1000, 3000)
+    ratio = acc[mid] / fl[mid] / (2 * np.pi * quiet.frequency[mid])
+    assert np.allclose(ratio, 1.0, rtol=1e-9)
+    assert find_peaks(quiet, count=5, min_snr=10).peaks == ()
+    assert len(find_peaks(quiet, count=5, min_snr=10).below_noise) == 5
+
+
+def noise_campaign(folder, records):
+    """A manifest of taxi runs, one UFF file per (speed, channel)."""
+    text = ""
+    for v, ch in records:
+        write_uff(str(folder / f"r{v:g}.uff"), [ch])
+        text += f'[[run]]\nfile = "r{v:g}.uff"\nchannel = "strut_y"\nspeed_m_s = {v}\n'
+    (folder / "c.toml").write_text(text)
+    return read_manifest(str(folder / "c.toml"))
+
+
+def test_summary_uses_no_noise_peak_as_reference(tmp_path):
+    """The lowest speed's acceleration spectrum holds only noise above its tone, and a run
+    holds noise alone: noise is never the 1.0 reference, nor a ratio."""
+    runs = noise_campaign(tmp_path, [(5.0, noisy_velocity(0.0, seed=2)),
+                                     (10.0, noisy_velocity(4e-5, freq=9.6, seed=3)),
+                                     (20.0, noisy_velocity(2e-4, freq=19.2, seed=4))])
+    s = campaign_summary(runs)
+    quiet, mid, top = s.rows
+    for q in ("displacement", "velocity", "acceleration"):
+        assert math.isnan(quiet.amplitude(q)) and math.isnan(getattr(quiet, f"{q}_ratio"))
+        assert getattr(mid, f"{q}_ratio") == 1.0
+    assert s.reference_speeds_m_s == (10.0, 10.0, 10.0)
+    assert mid.acceleration_frequency_hz == pytest.approx(9.6, abs=0.03)
+    assert top.acceleration_ratio == pytest.approx(
+        (2e-4 * 19.2 ** 1) / (4e-5 * 9.6), rel=0.03)      # (2 pi f A) over (2 pi f A)
+    assert top.acceleration_ratio == top.acceleration_amplitude_m_s2 / \
+        mid.acceleration_amplitude_m_s2
+    assert mid.acceleration_snr > 10
+    text = s.to_markdown()
+    assert "| 5 | below noise | - | below noise | - | below noise | - | - / - / - |" in text
+    assert "(d: 10 m/s, v: 10 m/s, a: 10 m/s)" in text
+    assert "- 5 m/s, acceleration: " in text and "- 10 m/s, acceleration: " in text
+    assert f"| {mid.acceleration_amplitude_m_s2:.4g} * |" in text
+    # min_snr 0: the largest peak whatever the noise (the behaviour the tester flagged)
+    raw = campaign_summary(runs, min_snr=0)
+    assert raw.rows[1].acceleration_frequency_hz > 500 and raw.below_noise == ()
+    with pytest.raises(InputError, match="min_snr: must be at least 0"):
+        campaign_summary(runs, min_snr=-1)
 
 
 def test_testbench_does_not_import_plots():

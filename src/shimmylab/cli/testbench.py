@@ -46,7 +46,7 @@ FLAGS = {"quantity": "--quantity", "assume_quantity": "--quantity", "window": "-
          "highpass_hz": "--highpass", "detrend": "--detrend", "order": "--order",
          "names": "--fit", "folder": "--out", "duration": "--duration", "fs": "--fs",
          "noise": "--noise", "runout": "--runout", "radius": "--radius", "seed": "--seed",
-         "impact": "--impact", "speeds": "--speeds"}
+         "impact": "--impact", "speeds": "--speeds", "min_snr": "--min-snr"}
 
 QuantityOpt = Annotated[str | None, typer.Option(
     "--quantity", help="displacement, velocity or acceleration: of the spectra (default: as "
@@ -98,6 +98,9 @@ def _check_folder(flag: str, path: str) -> None:
             if not parent.is_dir():
                 raise InputError(f"{flag} {path}: {parent} is not a folder")
             break
+    from shimmylab._io import check_writable
+
+    check_writable(flag, path, folder=True)  # writable, and claimed: all files or none
 
 
 def save_figure(fig, path: str) -> None:
@@ -276,6 +279,10 @@ def test_spectra(file: Annotated[str, typer.Argument(help="UFF (.uff/.unv) or CS
 def test_summary(campaign: Annotated[str, typer.Argument(help="Campaign manifest (TOML).")],
                  out: Annotated[str | None, typer.Option("--out", help="Output folder.")] = None,
                  fmin: FminOpt = 0.0, fmax: FmaxOpt = None, highpass: HighpassOpt = None,
+                 min_snr: Annotated[float, typer.Option(
+                     "--min-snr", help="A peak is used only if it stands this factor above "
+                                       "the spectrum's noise floor (>= 0; 0: any peak).")
+                 ] = 10.0,
                  quiet: QuietOpt = False) -> None:
     """Per-speed peak displacement, velocity and acceleration, ratios, trends, spectra.
     \f
@@ -289,6 +296,8 @@ def test_summary(campaign: Annotated[str, typer.Argument(help="Campaign manifest
         ``--fmin``/``--fmax``: band of the peaks [Hz].
     highpass : float, optional
         ``--highpass`` [Hz].
+    min_snr : float
+        ``--min-snr``: least ratio of a used peak to the noise floor.
     quiet : bool
         ``--quiet``: no progress bar.
     """
@@ -302,12 +311,13 @@ def test_summary(campaign: Annotated[str, typer.Argument(help="Campaign manifest
     _check_folder("--out", out)
     with _flags(), progress_bar(quiet) as progress:
         result = campaign_summary(read_manifest(campaign), fmin=fmin, fmax=fmax,
-                                  highpass_hz=highpass, progress=progress)
+                                  highpass_hz=highpass, min_snr=min_snr, progress=progress)
         figures = {"trends.png": trends_figure(result)}
         for row, specs in zip(result.rows, result.spectra, strict=True):
             figures[f"spectra-{row.speed_m_s:g}ms.png"] = spectra_figure(
                 [(s.quantity, s) for s in specs], title=f"{Path(row.file).name}: "
-                f"V = {row.speed_m_s:g} m/s", fmin=result.fmin_hz, fmax=result.fmax_hz)
+                f"V = {row.speed_m_s:g} m/s", fmin=result.fmin_hz, fmax=result.fmax_hz,
+                min_snr=result.min_snr)
         folder = Path(out)
         folder.mkdir(parents=True, exist_ok=True)
         rows = [r.to_dict() for r in result.rows]
@@ -409,18 +419,36 @@ def test_correlate(campaign: Annotated[str, typer.Argument(help="Campaign manife
                   f"(95 % CI {p.ci95[0]:.6g} to {p.ci95[1]:.6g})")
         show(r.calibrated_rows, f"after calibration (relative residual rms "
                                 f"{c.residual_rms:.3g}):")
-    e = r.extrapolation
-    pred = ("no zero crossing of the fitted damping above the tested speeds"
-            if not math.isfinite(e.critical_speed_m_s) else
-            f"{e.critical_speed_m_s:.2f} +- {e.std_m_s:.2f} (1 sigma)")
+    route, pred = _test_route(r.extrapolation)
     lo, hi = r.search_range_m_s
     print(f"critical speeds [m/s] (model searched from {lo:g} to {hi:g} m/s):")
     print("| route | critical speed [m/s] |")
     print("|---|---|")
-    print(f"| test damping, linear extrapolation to zero | {pred} |")
+    print(f"| {route} | {pred} |")
     print(f"| model | {_speed(r.model_critical_speed_m_s)} |")
     if r.calibration is not None:
         print(f"| calibrated model | {_speed(r.calibrated_critical_speed_m_s)} |")
+    if r.extrapolation.method != "fit":
+        print(f"test damping: {r.extrapolation.note}")
+
+
+def _test_route(e) -> tuple[str, str]:
+    """Route label and value of the test's critical speed (a DampingExtrapolation)."""
+    sigma = (f" +- {e.std_m_s:.2f} (1 sigma)" if math.isfinite(e.std_m_s) else
+             " (no statistical uncertainty)")
+    if e.method == "fit":
+        return ("test damping, linear extrapolation to zero" if e.degree == 1 else
+                f"test damping, degree-{e.degree} extrapolation to zero",
+                f"{e.critical_speed_m_s:.2f}{sigma}")
+    if e.method == "highest speeds":
+        a, b = sorted(set(e.speeds_m_s))[-2:]
+        bound = ", a lower bound" if e.lower_bound else ""
+        return (f"test damping, extrapolation of the two highest speeds ({a:g}, {b:g} m/s)",
+                f"{e.critical_speed_m_s:.2f}{sigma}{bound}")
+    if e.method == "interpolated":
+        return ("test damping, interpolated where it changes sign",
+                f"{e.critical_speed_m_s:.2f}")
+    return "test damping", "none (see below)"
 
 
 @rig_app.command("simulate")

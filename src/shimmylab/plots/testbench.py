@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 
 from shimmylab.testbench.correlation import CorrelationResult
 from shimmylab.testbench.files import QUANTITIES, UNITS
-from shimmylab.testbench.spectra import CampaignSummary, Spectrum
+from shimmylab.testbench.spectra import CampaignSummary, Spectrum, find_peaks, noise_floor
 
 __all__ = ["spectra_figure", "trends_figure", "correlation_figure"]
 
@@ -27,8 +27,13 @@ def _figure(fig: Figure | None, size: tuple[float, float]) -> Figure:
 
 def spectra_figure(spectra: Sequence[tuple[str, Spectrum]], *, title: str = "",
                    fmin: float | None = None, fmax: float | None = None,
-                   fig: Figure | None = None) -> Figure:
+                   min_snr: float | None = None, fig: Figure | None = None) -> Figure:
     """Amplitude spectra on a log scale, one panel each.
+
+    With ``min_snr``, each panel also shows the noise threshold (``min_snr``
+    times the :func:`~shimmylab.testbench.spectra.noise_floor`) and marks the
+    largest peak above it (circle) and the largest peak below it when that is
+    larger (cross, "below noise").
 
     Parameters
     ----------
@@ -39,6 +44,8 @@ def spectra_figure(spectra: Sequence[tuple[str, Spectrum]], *, title: str = "",
     fmin, fmax : float, optional
         Frequency range shown [Hz] (default: from the first bin above 0 to the
         Nyquist frequency; ``inf`` is the Nyquist frequency).
+    min_snr : float, optional
+        Noise factor of the peaks used (the campaign summary's ``min_snr``).
     fig : Figure, optional
         An empty figure to draw on.
 
@@ -53,6 +60,21 @@ def spectra_figure(spectra: Sequence[tuple[str, Spectrum]], *, title: str = "",
         keep = (s.frequency > 0) & (s.frequency <= top) & (s.frequency >= (fmin or 0.0))
         shown = s.amplitude[keep]
         ax.semilogy(s.frequency[keep], np.where(shown > 0, shown, np.nan), lw=0.8)
+        if min_snr is not None:
+            lo, hi = fmin or 0.0, math.inf if fmax is None else fmax
+            ax.semilogy(s.frequency, min_snr * noise_floor(s, fmin=lo, fmax=hi), "--",
+                        color="0.5", lw=0.8, label=f"{min_snr:g} x noise floor")
+            found = find_peaks(s, count=1, fmin=lo, fmax=hi, min_snr=min_snr)
+            if found:
+                p = found[0]
+                ax.plot(p.frequency_hz, p.amplitude, "o", mfc="none", color="tab:green",
+                        label=f"largest peak above noise: {p.frequency_hz:.4g} Hz")
+            if found.below_noise:
+                p = found.below_noise[0]
+                ax.plot(p.frequency_hz, p.amplitude, "x", color="tab:red",
+                        label=f"below noise, not used: {p.frequency_hz:.4g} Hz")
+            ax.legend(fontsize=6, loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=3,
+                      frameon=False, borderaxespad=0.1)
         ax.set_ylabel(f"{s.quantity} [{s.unit}]")
         ax.grid(alpha=0.3, which="both")
         ax.set_title(str(label), fontsize=8, loc="left")
@@ -65,8 +87,9 @@ def spectra_figure(spectra: Sequence[tuple[str, Spectrum]], *, title: str = "",
 
 
 def trends_figure(summary: CampaignSummary, *, fig: Figure | None = None) -> Figure:
-    """Largest peak of displacement, velocity and acceleration, and its frequency,
-    against taxi speed.
+    """Largest peak of displacement, velocity and acceleration above noise, and its
+    frequency, against taxi speed; speeds where the spectrum has no peak above
+    noise are marked "below noise" on the axis.
 
     Parameters
     ----------
@@ -81,15 +104,29 @@ def trends_figure(summary: CampaignSummary, *, fig: Figure | None = None) -> Fig
     fig = _figure(fig, (6.5, 7))
     axes = fig.subplots(3, 1, sharex=True)
     speeds = [r.speed_m_s for r in summary.rows]
+    skipped = {(v, q) for v, q, _ in summary.below_noise}
     for ax, q in zip(axes, QUANTITIES, strict=True):
-        ax.plot(speeds, [r.amplitude(q) for r in summary.rows], "o-")
+        amps = [r.amplitude(q) for r in summary.rows]
+        ax.plot(speeds, amps, "o-")
         ax2 = ax.twinx()
         ax2.plot(speeds, [r.frequency(q) for r in summary.rows], "s--", color="tab:orange")
+        quiet = [v for v, a in zip(speeds, amps, strict=True) if math.isnan(a)]
+        if quiet:
+            ax.plot(quiet, [0.04] * len(quiet), "x", color="tab:red",
+                    transform=ax.get_xaxis_transform(), label="below noise")
+        marked = [(v, a) for v, a in zip(speeds, amps, strict=True) if (v, q) in skipped
+                  and not math.isnan(a)]
+        if marked:
+            ax.plot(*zip(*marked, strict=True), "o", mfc="none", ms=11, color="tab:red",
+                    label="a larger peak below noise skipped")
+        if quiet or marked:
+            ax.legend(fontsize=7, loc="upper left")
         ax.set_ylabel(f"peak {q} [{UNITS[q]}]")
         ax2.set_ylabel("its frequency [Hz]", color="tab:orange")
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("taxi speed V [m/s]")
-    axes[0].set_title("largest spectral peak against taxi speed", fontsize=9)
+    axes[0].set_title(f"largest spectral peak standing {summary.min_snr:g} times above the "
+                      "noise floor, against taxi speed", fontsize=9)
     fig.tight_layout()
     return fig
 
@@ -123,10 +160,21 @@ def correlation_figure(result: CorrelationResult, *, title: str = "",
         ax1.plot(v, [r.model_frequency_hz for r in cal], "--", label="model, calibrated")
         ax2.plot(v, [r.model_damping_ratio for r in cal], "--", label="model, calibrated")
     e = result.extrapolation
+    if e.method != "fit" and np.isfinite(e.fit_zero_m_s):
+        vv = np.linspace(min(v), max(v), 50)  # the fit of all runs, not used: crosses inside
+        ax2.plot(vv, np.polyval(e.coefficients, vv), "--", color="0.6", lw=0.8,
+                 label=f"fit of all runs (zero at {e.fit_zero_m_s:.1f} m/s inside the "
+                       "tested range: not used)")
     if np.isfinite(e.critical_speed_m_s):
-        vv = np.linspace(min(v), e.critical_speed_m_s, 50)
-        ax2.plot(vv, np.polyval(e.coefficients, vv), ":", color="k",
-                 label=f"extrapolated: {e.critical_speed_m_s:.1f} m/s")
+        start = {"fit": min(v), "highest speeds": sorted(set(v))[-2]}.get(
+            e.method, e.critical_speed_m_s)
+        vv = np.linspace(start, e.critical_speed_m_s, 50)
+        what = {"fit": "extrapolated", "highest speeds": "extrapolated from the two highest "
+                "speeds", "interpolated": "interpolated"}[e.method]
+        bound = ", lower bound" if e.lower_bound else ""
+        ax2.plot(vv, np.polyval(e.trend_coefficients, vv), ":", color="k")
+        ax2.plot([e.critical_speed_m_s], [0.0], "kx",
+                 label=f"{what}: {e.critical_speed_m_s:.1f} m/s{bound}")
     ax2.axhline(0, color="0.5", lw=0.8)
     ax1.set_ylabel("frequency [Hz]")
     ax2.set_ylabel("damping ratio [-]")

@@ -10,6 +10,9 @@
 * :func:`extrapolate_damping` - the critical speed predicted from subcritical
   runs by fitting the damping ratio against speed and extrapolating to zero,
   as flutter testing does; the uncertainty follows from the fit's covariance.
+  A fit that reaches zero inside the tested range, where the measured damping
+  is still positive, is not used: the trend of the two highest speeds is
+  extrapolated instead, labelled as such (``method``, ``note``).
 * :func:`calibrate` - least-squares estimates of model parameters that the
   test leaves unknown, from identified frequencies and damping ratios, with
   95 % confidence intervals from the Jacobian at the optimum.
@@ -221,26 +224,53 @@ def identify_modes(channel: Channel, *, order: int = 8, fmin: float = 0.5,
 
 
 # ----------------------------------------------------------------- extrapolation
+EXTRAPOLATION_METHODS = ("fit", "highest speeds", "interpolated", "none")
+
+
 @dataclass(frozen=True)
 class DampingExtrapolation:
-    """Critical speed extrapolated from the damping of subcritical runs.
+    """Critical speed estimated from the damping of the test runs.
+
+    ``method`` says how (see :func:`extrapolate_damping`): ``"fit"``, the zero
+    of the fit of all runs beyond the highest tested speed; ``"highest
+    speeds"``, the zero of the line through the two highest tested speeds
+    (when the fit of all runs reaches zero inside the tested range, where the
+    measured damping is still positive: the damping does not fall as the fit
+    assumes); ``"interpolated"``, between two tested speeds where the measured
+    damping changes sign; ``"none"``, no estimate (``note`` says why).
 
     Attributes
     ----------
     critical_speed_m_s : float
-        Speed at which the fitted damping ratio reaches zero [m/s]; NaN when
-        the fit does not reach zero above the tested speeds.
+        The estimate [m/s]; NaN with method ``"none"``.
     std_m_s : float
-        Its 1-sigma statistical uncertainty [m/s] (first order, from the fit's
-        covariance); NaN with no crossing.
+        Its 1-sigma statistical uncertainty [m/s] (first order, from the
+        covariance of the fit used); NaN when the fit has no residual degree
+        of freedom (a line through two points) or there is no estimate.
     coefficients : tuple of float
-        Polynomial in V of the fitted damping ratio, highest power first
-        (units 1/(m/s)^k for the power k).
+        Polynomial in V of the damping ratio fitted to all runs, highest power
+        first (units 1/(m/s)^k for the power k).
     degree : int
+        Its degree.
     speeds_m_s : tuple of float
         Speeds fitted [m/s].
     damping_ratios : tuple of float
         Damping ratios fitted [-].
+    method : {"fit", "highest speeds", "interpolated", "none"}
+    note : str
+        One line on the estimate: what it rests on, its bound, or why there is none.
+    trend_coefficients : tuple of float
+        The polynomial whose zero is the estimate (highest power first; the
+        fit of all runs with ``"fit"``, the line through the two highest
+        speeds with ``"highest speeds"`` and between the two bracketing speeds
+        with ``"interpolated"``); empty with ``"none"``.
+    fit_zero_m_s : float
+        First zero of the fit of all runs at or above the lowest tested speed
+        [m/s] (NaN when none); equals the estimate with ``"fit"``.
+    lower_bound : bool
+        The estimate is a lower bound of the critical speed if the damping
+        keeps falling as convexly as it does over the three highest tested
+        speeds (``"highest speeds"`` only).
     """
 
     critical_speed_m_s: float
@@ -249,11 +279,19 @@ class DampingExtrapolation:
     degree: int
     speeds_m_s: tuple[float, ...] = ()
     damping_ratios: tuple[float, ...] = ()
+    method: str = "fit"
+    note: str = ""
+    trend_coefficients: tuple[float, ...] = ()
+    fit_zero_m_s: float = math.nan
+    lower_bound: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (tuples as lists)."""
         return jsonable({"critical_speed_m_s": self.critical_speed_m_s, "std_m_s": self.std_m_s,
+                         "method": self.method, "note": self.note,
+                         "lower_bound": self.lower_bound, "fit_zero_m_s": self.fit_zero_m_s,
                          "coefficients": list(self.coefficients), "degree": self.degree,
+                         "trend_coefficients": list(self.trend_coefficients),
                          "speeds_m_s": list(self.speeds_m_s),
                          "damping_ratios": list(self.damping_ratios)})
 
@@ -266,14 +304,40 @@ class DampingExtrapolation:
                              "fitted_damping_ratio": np.polyval(self.coefficients, v)})
 
 
+def _zero_std(coef: np.ndarray, cov: np.ndarray, vc: float) -> float:
+    """1-sigma of the zero ``vc`` of polynomial ``coef`` (implicit-function theorem)."""
+    powers = vc ** np.arange(coef.size - 1, -1, -1)
+    grad = -powers / np.polyval(np.polyder(coef), vc)      # d vc / d coef
+    return float(np.sqrt(grad @ cov @ grad))
+
+
 def extrapolate_damping(speeds: Sequence[float], damping: Sequence[float], *,
                         degree: int = 1) -> DampingExtrapolation:
-    """Speed at which the fitted damping ratio reaches zero, with its uncertainty.
+    """Critical speed from the damping of the test runs, with its uncertainty.
 
-    A polynomial of ``degree`` in V is fitted to the damping ratios by least
-    squares; the root in speed beyond the data is the predicted critical
-    speed, and its standard deviation is propagated from the covariance of the
-    fitted coefficients (first order, implicit-function theorem).
+    The rule, in order (the speeds sorted; repeated runs at one speed
+    averaged where the rule uses single speeds):
+
+    1. Where the measured damping reaches zero or below at a tested speed,
+       the critical speed is interpolated linearly between the last speed of
+       positive damping and the first of non-positive damping (``method
+       "interpolated"``; none when already non-positive at the lowest speed).
+    2. Otherwise a polynomial of ``degree`` in V is fitted to all runs by
+       least squares. Its first zero beyond the highest tested speed is the
+       estimate (``"fit"``), with the 1-sigma uncertainty propagated from the
+       covariance of the coefficients (first order, implicit-function theorem).
+    3. When that fit reaches zero at or below the highest tested speed, where
+       the measured damping is still positive, the fit is a poor model there
+       (the damping falls convexly, levelling off). The trend of the two
+       highest tested speeds is extrapolated instead: the zero of the line
+       through them (``"highest speeds"``). It has no statistical uncertainty
+       unless runs are repeated there; when the three highest speeds fall
+       convexly it is a lower bound, as long as the damping keeps falling
+       convexly (a convex curve lies above its secant beyond it), and the
+       test gives no upper bound.
+    4. A fit that does not reach zero at or above the tested speeds (damping
+       rising), or falling damping that stops falling at the two highest
+       speeds, gives no estimate (``"none"``, ``note`` says why).
 
     Parameters
     ----------
@@ -307,19 +371,68 @@ def extrapolate_damping(speeds: Sequence[float], damping: Sequence[float], *,
                          f"a degree-{degree} fit of damping against speed needs at least "
                          f"{degree + 1}")
     coef, cov = np.polyfit(v, z, degree, cov=True)
-    roots = np.roots(coef)
-    real = np.sort(roots[np.abs(roots.imag) < 1e-9 * (1 + np.abs(roots))].real)
-    ahead = real[real > v.max()]
     coefficients = tuple(float(c) for c in coef)
     fitted = (tuple(float(s) for s in v), tuple(float(s) for s in z))
-    if not ahead.size:
-        return DampingExtrapolation(math.nan, math.nan, coefficients, degree, *fitted)
-    vc = float(ahead[0])
-    powers = vc ** np.arange(degree, -1, -1)
-    slope = np.polyval(np.polyder(coef), vc)
-    grad = -powers / slope            # d vc / d coef, by the implicit-function theorem
-    std = float(np.sqrt(grad @ cov @ grad))
-    return DampingExtrapolation(vc, std, coefficients, degree, *fitted)
+    mean = np.array([z[v == s].mean() for s in distinct])     # damping per distinct speed
+
+    def result(vc: float, std: float, method: str, note: str,
+               trend: Sequence[float] | np.ndarray = (), fit_zero: float = math.nan,
+               lower: bool = False) -> DampingExtrapolation:
+        return DampingExtrapolation(vc, std, coefficients, degree, *fitted, method, note,
+                                    tuple(float(c) for c in trend), fit_zero, lower)
+
+    nan = math.nan
+    if np.any(mean <= 0):
+        k = int(np.argmax(mean <= 0))
+        if k == 0:
+            return result(nan, nan, "none", f"the measured damping is {mean[0]:.4g} already "
+                          f"at the lowest tested speed ({distinct[0]:g} m/s): the critical "
+                          "speed lies below the tested speeds")
+        a, b = distinct[k - 1], distinct[k]
+        line = np.polyfit([a, b], mean[k - 1:k + 1], 1)
+        return result(float(np.roots(line)[0].real), nan, "interpolated",
+                      f"the measured damping changes sign between {a:g} and {b:g} m/s "
+                      f"({mean[k - 1]:.4g} to {mean[k]:.4g}): interpolated linearly", line)
+    roots = np.roots(coef)
+    real = np.sort(roots[np.abs(roots.imag) < 1e-9 * (1 + np.abs(roots))].real)
+    real = real[real >= distinct[0]]
+    top = distinct[-1]
+    fit_zero = float(real[0]) if real.size else nan
+    if real.size and real[0] > top:
+        return result(fit_zero, _zero_std(coef, cov, fit_zero), "fit",
+                      f"degree-{degree} fit of the damping of all {v.size} runs, "
+                      "extrapolated to zero", coef, fit_zero)
+    if not real.size:
+        return result(nan, nan, "none", f"the degree-{degree} fit of the damping does not "
+                      f"fall to zero above the lowest tested speed ({distinct[0]:g} m/s): "
+                      "no critical speed can be extrapolated from these runs")
+    # the fit reaches zero inside the tested range while the damping measured there is > 0
+    why = (f"the degree-{degree} fit of all runs reaches zero at {fit_zero:.4g} m/s, inside "
+           f"the tested range, where the measured damping is still positive "
+           f"({mean[-1]:.4g} at {top:g} m/s): the damping does not fall as the fit assumes")
+    a = distinct[-2]
+    last2 = (v == a) | (v == top)
+    slope = (mean[-1] - mean[-2]) / (top - a)
+    line = np.array([slope, mean[-1] - slope * top])
+    if not slope < 0:
+        return result(nan, nan, "none", f"{why}, and it does not fall between the two highest "
+                      f"speeds ({mean[-2]:.4g} at {a:g}, {mean[-1]:.4g} at {top:g} m/s)",
+                      fit_zero=fit_zero)
+    vc = float(top - mean[-1] / slope)
+    std = nan
+    if np.count_nonzero(last2) >= 3:     # repeated runs there: a residual degree of freedom
+        rep, rep_cov = np.polyfit(v[last2], z[last2], 1, cov=True)
+        std = _zero_std(rep, rep_cov, vc)
+    lower = distinct.size >= 3 and bool(
+        (mean[-2] - mean[-3]) / (a - distinct[-3]) < slope)   # slopes flatten: convex
+    bound = ("a lower bound while the damping keeps falling as convexly as at the three "
+             "highest speeds; the test gives no upper bound" if lower else
+             "no bound: the three highest speeds do not fall convexly")
+    spread = ("1-sigma from the repeated runs there" if math.isfinite(std) else
+              "no statistical uncertainty (a line through two points)")
+    return result(vc, std, "highest speeds",
+                  f"{why}; extrapolated with the trend of the two highest speeds ({a:g} and "
+                  f"{top:g} m/s): {bound}; {spread}", line, fit_zero, lower)
 
 
 # ----------------------------------------------------------------- calibration

@@ -22,6 +22,12 @@ Conventions, applied by every function here:
 * **Peaks** are searched in a band ``[fmin, fmax]``, above the high-pass, and
   never at the DC bin or at the band's edge bins (a peak is a local maximum
   with both neighbours in the band).
+* **Noise floor** (:func:`noise_floor`): the running lower quartile of the
+  spectrum over 5 % of the band's bins (at least 41), taken on the spectrum
+  converted back to the measured quantity (where sensor noise is white) and
+  converted again. Each peak carries the floor at its bin; the campaign
+  summary uses only peaks standing at least ``NOISE_FACTOR`` (10) times
+  above it, and reports a spectrum with none as below noise.
 """
 
 from __future__ import annotations
@@ -39,12 +45,16 @@ from shimmylab.testbench._checks import OptionError, band, choice, integer, numb
 from shimmylab.testbench.files import MIN_SAMPLES, QUANTITIES, UNITS, Channel, Run
 
 __all__ = ["Spectrum", "PowerSpectrum", "Peak", "PeakList", "SummaryRow", "CampaignSummary",
-           "amplitude_spectrum", "psd", "find_peaks", "campaign_summary", "DEFAULT_HIGHPASS_HZ",
-           "WINDOWS", "DETRENDS"]
+           "amplitude_spectrum", "psd", "find_peaks", "noise_floor", "campaign_summary",
+           "DEFAULT_HIGHPASS_HZ", "NOISE_FACTOR", "WINDOWS", "DETRENDS"]
 
 DEFAULT_HIGHPASS_HZ = 0.5
 WINDOWS = ("hann", "rect", "flattop")
 DETRENDS = ("linear", "mean")
+NOISE_FACTOR = 10.0     # a summary peak stands at least this factor above the noise floor
+_FLOOR_QUANTILE = 25.0  # percent: the running lower quartile
+_FLOOR_WIDTH = 0.05     # of the band's bins (at least _FLOOR_MIN_BINS)
+_FLOOR_MIN_BINS = 41
 _ORDER = {"displacement": 0, "velocity": 1, "acceleration": 2}
 
 
@@ -309,16 +319,27 @@ class Peak:
         Prominence of the peak bin in the searched band (same units).
     bin : int
         Index of the peak bin.
+    noise_floor : float
+        The spectrum's noise floor at the peak bin (:func:`noise_floor`), same
+        units as ``amplitude``.
     """
 
     frequency_hz: float
     amplitude: float
     prominence: float
     bin: int
+    noise_floor: float = math.nan
+
+    @property
+    def snr(self) -> float:
+        """``amplitude / noise_floor`` [-] (inf over a zero floor)."""
+        if self.noise_floor > 0:
+            return self.amplitude / self.noise_floor
+        return math.inf if self.noise_floor == 0 else math.nan
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict of the fields."""
-        return jsonable(asdict(self))
+        return jsonable({**asdict(self), "snr": self.snr})
 
 
 @dataclass(frozen=True)
@@ -333,6 +354,11 @@ class PeakList:
         SI unit of the amplitudes.
     fmin_hz, fmax_hz : float
         The band searched [Hz] (after the DC bin and the high-pass).
+    min_snr : float
+        Peaks standing less than this factor above the noise floor were left out [-].
+    below_noise : tuple of Peak
+        Peaks left out by ``min_snr`` that are larger than the smallest peak
+        kept (all of them when none is kept), largest first.
     """
 
     peaks: tuple[Peak, ...]
@@ -340,6 +366,8 @@ class PeakList:
     unit: str
     fmin_hz: float
     fmax_hz: float
+    min_snr: float = 0.0
+    below_noise: tuple[Peak, ...] = ()
 
     def __iter__(self):
         return iter(self.peaks)
@@ -356,14 +384,17 @@ class PeakList:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict: the settings and ``peaks``."""
         return jsonable({"quantity": self.quantity, "unit": self.unit, "fmin_hz": self.fmin_hz,
-                         "fmax_hz": self.fmax_hz, "peaks": [p.to_dict() for p in self.peaks]})
+                         "fmax_hz": self.fmax_hz, "min_snr": self.min_snr,
+                         "peaks": [p.to_dict() for p in self.peaks],
+                         "below_noise": [p.to_dict() for p in self.below_noise]})
 
     def to_pandas(self):
         """A :class:`pandas.DataFrame`, one row per peak."""
         import pandas as pd
 
         return pd.DataFrame([asdict(p) for p in self.peaks],
-                            columns=["frequency_hz", "amplitude", "prominence", "bin"])
+                            columns=["frequency_hz", "amplitude", "prominence", "bin",
+                                     "noise_floor"])
 
 
 def _window_kernel(window: str, delta: np.ndarray | float) -> np.ndarray:
@@ -395,8 +426,59 @@ def _offset(a: np.ndarray, i: int, window: str) -> float:
     return 0.0
 
 
+def _band_bins(spec: Spectrum, lo: float, hi: float) -> tuple[int, int]:
+    """First and one-past-last bin of the band, above the DC bin and the high-pass."""
+    f = spec.frequency
+    first = max(1, int(np.searchsorted(f, max(lo, spec.highpass_hz or 0.0), side="left")))
+    return first, int(np.searchsorted(f, hi, side="right"))
+
+
+def _floor(spec: Spectrum, first: int, last: int) -> np.ndarray:
+    """The noise floor on bins ``first:last`` (``first`` >= 1: no DC bin)."""
+    from scipy.ndimage import percentile_filter
+
+    a = spec.amplitude[first:last]
+    order = _ORDER[spec.quantity] - _ORDER.get(spec.measured, _ORDER[spec.quantity])
+    conv = (2 * np.pi * spec.frequency[first:last]) ** order   # measured -> this quantity
+    width = max(_FLOOR_MIN_BINS, int(_FLOOR_WIDTH * a.size) | 1)
+    return conv * percentile_filter(a / conv, _FLOOR_QUANTILE, size=width, mode="nearest")
+
+
+def noise_floor(spec: Spectrum, *, fmin: float = 0.0, fmax: float | None = None) -> np.ndarray:
+    """Noise floor of an amplitude spectrum at each bin, SI units of its quantity.
+
+    The running lower quartile of the amplitudes over 5 % of the band's bins
+    (at least 41, edges padded with the edge value), computed on the spectrum
+    converted back to the measured quantity (``spec.measured``, where sensor
+    noise is white: a differentiated or integrated spectrum's noise rises as
+    ``f^k``, which a running quantile would smear) and converted again. Tones
+    and resonances narrower than three quarters of the window do not raise
+    it. For white noise alone the largest bin of a spectrum of 10^5 bins
+    stands about 6 times above it.
+
+    Parameters
+    ----------
+    spec : Spectrum
+    fmin, fmax : float
+        Band [Hz] as for :func:`find_peaks`.
+
+    Returns
+    -------
+    ndarray
+        One value per bin of ``spec``; NaN outside the band, at the DC bin and
+        below the high-pass.
+    """
+    lo, hi = band(fmin, fmax)
+    first, last = _band_bins(spec, lo, hi)
+    out = np.full(spec.frequency.size, math.nan)
+    if last > first:
+        out[first:last] = _floor(spec, first, last)
+    return out
+
+
 def find_peaks(spec: Spectrum, *, count: int = 5, prominence: float = 0.05,
-               fmin: float = 0.0, fmax: float | None = None) -> PeakList:
+               fmin: float = 0.0, fmax: float | None = None,
+               min_snr: float = 0.0) -> PeakList:
     """Main peaks of an amplitude spectrum, refined beyond the bin, largest (refined
     amplitude) first.
 
@@ -406,7 +488,10 @@ def find_peaks(spec: Spectrum, *, count: int = 5, prominence: float = 0.05,
     amplitude: the peak bin divided by the window's response at that offset.
     Both are exact for a single tone away from 0 Hz and the Nyquist frequency.
     The DC bin, the bins below the spectrum's high-pass and the band's edge
-    bins are never peaks.
+    bins are never peaks. Each peak carries the :func:`noise_floor` at its
+    bin; with ``min_snr`` > 0 only peaks standing at least that factor above
+    it are kept (the larger ones left out are ``below_noise``), and the
+    prominence is relative to the largest bin that stands above noise.
 
     Parameters
     ----------
@@ -419,6 +504,9 @@ def find_peaks(spec: Spectrum, *, count: int = 5, prominence: float = 0.05,
     fmin, fmax : float
         Frequency band [Hz]: ``fmin >= 0``, ``fmax > fmin``; ``fmax`` None or
         ``inf`` for no upper limit (the Nyquist frequency).
+    min_snr : float
+        Least ratio of a peak's amplitude to the noise floor at its bin
+        (>= 0; 0 keeps every peak).
 
     Returns
     -------
@@ -431,34 +519,43 @@ def find_peaks(spec: Spectrum, *, count: int = 5, prominence: float = 0.05,
     if prominence > 1:
         raise OptionError(f"{{prominence}}: a fraction from 0 to 1 (got {prominence:g})",
                           "prominence")
+    min_snr = number("min_snr", min_snr, minimum=0.0)
     lo, hi = band(fmin, fmax)
     f, a = spec.frequency, spec.amplitude
-    floor = max(lo, spec.highpass_hz or 0.0)
-    first = max(1, int(np.searchsorted(f, floor, side="left")))
-    last = int(np.searchsorted(f, hi, side="right"))
+    first, last = _band_bins(spec, lo, hi)
     lo_hz = float(f[first]) if first < f.size else math.nan
     hi_hz = float(f[last - 1]) if last > 0 else math.nan
     seg = a[first:last]
-    top = float(seg.max()) if seg.size >= 3 else 0.0
-    out = []
-    if top > 0:
+    out: list[Peak] = []
+    noisy: list[Peak] = []
+    if seg.size >= 3 and seg.max() > 0:
+        fl = _floor(spec, first, last)
+        loud = seg[seg >= min_snr * fl]
+        top = float(loud.max()) if loud.size else float(seg.max())
         idx, props = sp_find_peaks(seg, prominence=prominence * top)
         for j, prom in zip(idx, props["prominences"], strict=True):
             i = int(j) + first
             delta = float(np.clip(_offset(a, i, spec.window), -0.5, 0.5))
-            out.append(Peak(float(f[i] + delta * spec.resolution_hz),
-                            float(a[i] / _window_kernel(spec.window, delta)), float(prom), i))
+            pk = Peak(float(f[i] + delta * spec.resolution_hz),
+                      float(a[i] / _window_kernel(spec.window, delta)), float(prom), i,
+                      float(fl[j]))
+            (out if pk.amplitude >= min_snr * pk.noise_floor else noisy).append(pk)
         out = sorted(out, key=lambda p: -p.amplitude)[:count]  # by the refined amplitude
-    return PeakList(tuple(out), spec.quantity, spec.unit, lo_hz, hi_hz)
+        smallest = out[-1].amplitude if out else 0.0
+        noisy = sorted((p for p in noisy if p.amplitude > smallest),
+                       key=lambda p: -p.amplitude)[:count]
+    return PeakList(tuple(out), spec.quantity, spec.unit, lo_hz, hi_hz, min_snr, tuple(noisy))
 
 
 # ----------------------------------------------------------------- campaign summary
 @dataclass(frozen=True)
 class SummaryRow:
-    """One taxi run of a campaign summary: the largest peak of each spectrum.
+    """One taxi run of a campaign summary: the largest peak of each spectrum that
+    stands above noise.
 
     Amplitudes are single-sided peak amplitudes of a sinusoid (SI), NaN when
-    the band holds no peak; ratios are to the lowest speed's run.
+    the band holds no peak standing ``min_snr`` times above the noise floor
+    (below noise); ratios are to the lowest speed with a peak above noise.
 
     Attributes
     ----------
@@ -478,7 +575,10 @@ class SummaryRow:
     acceleration_frequency_hz : float
         [Hz].
     displacement_ratio, velocity_ratio, acceleration_ratio : float
-        Amplitude over the lowest speed's [-].
+        Amplitude over the reference's (the lowest speed with a peak above
+        noise) [-]; NaN below noise.
+    displacement_snr, velocity_snr, acceleration_snr : float
+        The peak's amplitude over the noise floor at its bin [-]; NaN below noise.
     """
 
     speed_m_s: float
@@ -493,6 +593,9 @@ class SummaryRow:
     displacement_ratio: float = math.nan
     velocity_ratio: float = math.nan
     acceleration_ratio: float = math.nan
+    displacement_snr: float = math.nan
+    velocity_snr: float = math.nan
+    acceleration_snr: float = math.nan
 
     def amplitude(self, quantity: str) -> float:
         """The peak amplitude of ``quantity`` (SI).
@@ -542,6 +645,15 @@ class CampaignSummary:
     highpass_hz : float or None
         High-pass given (None: the default of integrated spectra).
     window, detrend : str
+    min_snr : float
+        Least ratio of a used peak to the noise floor [-].
+    reference_speeds_m_s : tuple of float
+        Speed of the ratios' reference for displacement, velocity and
+        acceleration [m/s]: the lowest with a peak above noise (NaN: none).
+    below_noise : tuple of (float, str, Peak)
+        Speed [m/s], quantity and largest peak of each spectrum whose largest
+        peak in the band stands less than ``min_snr`` above the noise floor
+        and is larger than the peak reported (or there is none above noise).
     """
 
     rows: tuple[SummaryRow, ...]
@@ -551,13 +663,20 @@ class CampaignSummary:
     highpass_hz: float | None = None
     window: str = "hann"
     detrend: str = "linear"
+    min_snr: float = 0.0
+    reference_speeds_m_s: tuple[float, ...] = (math.nan,) * 3
+    below_noise: tuple[tuple[float, str, Peak], ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict: settings and ``rows`` (no spectra; ``fmax_hz`` None for none)."""
         return jsonable({"fmin_hz": self.fmin_hz,
                          "fmax_hz": None if math.isinf(self.fmax_hz) else self.fmax_hz,
                          "highpass_hz": self.highpass_hz, "window": self.window,
-                         "detrend": self.detrend,
+                         "detrend": self.detrend, "min_snr": self.min_snr,
+                         "reference_speeds_m_s": dict(zip(QUANTITIES, self.reference_speeds_m_s,
+                                                          strict=True)),
+                         "below_noise": [{"speed_m_s": v, "quantity": q, **p.to_dict()}
+                                         for v, q, p in self.below_noise],
                          "rows": [r.to_dict() for r in self.rows]})
 
     def to_pandas(self):
@@ -571,33 +690,57 @@ class CampaignSummary:
         hp = (f"{self.highpass_hz:g} Hz" if self.highpass_hz is not None else
               f"max({DEFAULT_HIGHPASS_HZ:g} Hz, 2 bins) for integrated spectra")
         top = "no upper limit" if math.isinf(self.fmax_hz) else f"{self.fmax_hz:g} Hz"
+        refs = ", ".join(f"{q[0]}: " + ("none" if math.isnan(v) else f"{v:g} m/s")
+                         for q, v in zip(QUANTITIES, self.reference_speeds_m_s, strict=True))
+        skipped = {(v, q): p for v, q, p in self.below_noise}
         lines = ["# Test campaign summary", "",
                  "Largest peak of each amplitude spectrum (single-sided peak amplitude of a "
-                 "sinusoid, SI units) and its frequency; ratio to the lowest speed.",
+                 "sinusoid, SI units) standing at least "
+                 f"{self.min_snr:g} times above the noise floor (running lower quartile), "
+                 "and its frequency; ratio to the lowest speed with a peak above noise "
+                 f"({refs}).",
                  f"Band {self.fmin_hz:g} Hz to {top}; {self.detrend} trend removed; "
                  f"high-pass {hp}; {self.window} window.", "",
                  "| V [m/s] | displacement [m] | f [Hz] | velocity [m/s] | f [Hz] | "
                  "acceleration [m/s^2] | f [Hz] | ratios d / v / a |",
                  "|---|---|---|---|---|---|---|---|"]
+
+        def cells(r: SummaryRow, q: str) -> str:
+            a = r.amplitude(q)
+            if math.isnan(a):
+                return "below noise | -"
+            mark = " *" if (r.speed_m_s, q) in skipped else ""
+            return f"{a:.4g}{mark} | {r.frequency(q):.4g}"
+
+        def ratio(x: float) -> str:
+            return "-" if math.isnan(x) else f"{x:.3g}"
+
         for r in self.rows:
-            lines.append(
-                f"| {r.speed_m_s:g} | {r.displacement_amplitude_m:.4g} | "
-                f"{r.displacement_frequency_hz:.4g} | {r.velocity_amplitude_m_s:.4g} | "
-                f"{r.velocity_frequency_hz:.4g} | {r.acceleration_amplitude_m_s2:.4g} | "
-                f"{r.acceleration_frequency_hz:.4g} | {r.displacement_ratio:.3g} / "
-                f"{r.velocity_ratio:.3g} / {r.acceleration_ratio:.3g} |")
+            lines.append(f"| {r.speed_m_s:g} | " + " | ".join(cells(r, q) for q in QUANTITIES)
+                         + f" | {ratio(r.displacement_ratio)} / {ratio(r.velocity_ratio)} / "
+                         f"{ratio(r.acceleration_ratio)} |")
+        if self.below_noise:
+            lines += ["", f"Peaks below noise (less than {self.min_snr:g} times the noise "
+                      "floor), not used; * marks a reported peak smaller than one of them:"]
+            lines += [f"- {v:g} m/s, {q}: {p.amplitude:.4g} {UNITS[q]} at "
+                      f"{p.frequency_hz:.4g} Hz ({p.snr:.3g} times the floor)"
+                      for v, q, p in self.below_noise]
         return "\n".join(lines) + "\n"
 
 
 def campaign_summary(runs: Iterable[Run], *, fmin: float = 0.0, fmax: float | None = None,
                      highpass_hz: float | None = None, window: str = "hann",
-                     detrend: str = "linear", progress: Any = None) -> CampaignSummary:
+                     detrend: str = "linear", min_snr: float = NOISE_FACTOR,
+                     progress: Any = None) -> CampaignSummary:
     """The paper's section 4.2 summary of the taxi runs of a campaign.
 
     For each run (taxi speed): the largest peak in the band of the
-    displacement, velocity and acceleration amplitude spectra and its
-    frequency, and each one's ratio to the lowest speed. Writes nothing: the
-    command line writes the tables and figures.
+    displacement, velocity and acceleration amplitude spectra that stands at
+    least ``min_snr`` times above the noise floor (:func:`noise_floor`), its
+    frequency, and each one's ratio to the lowest speed with such a peak. A
+    spectrum with none is below noise (NaN); larger peaks left out as noise
+    are listed (``below_noise``). Writes nothing: the command line writes the
+    tables and figures.
 
     Parameters
     ----------
@@ -610,6 +753,9 @@ def campaign_summary(runs: Iterable[Run], *, fmin: float = 0.0, fmax: float | No
         See :func:`amplitude_spectrum`.
     window : {"hann", "rect", "flattop"}
     detrend : {"linear", "mean"}
+    min_snr : float
+        Least ratio of a used peak to the noise floor at its bin (>= 0; 0 uses
+        the largest peak whatever the noise).
     progress : callable, optional
         ``progress(stage, done, total)`` after each run read and each run
         analysed.
@@ -623,6 +769,7 @@ def campaign_summary(runs: Iterable[Run], *, fmin: float = 0.0, fmax: float | No
     choice("detrend", detrend, DETRENDS)
     if highpass_hz is not None:
         number("highpass_hz", highpass_hz, minimum=0.0)
+    min_snr = number("min_snr", min_snr, minimum=0.0)
     taxi = [r for r in runs if r.test == "taxi"]
     if not taxi:
         raise InputError("summary: the campaign has no taxi runs")
@@ -632,6 +779,7 @@ def campaign_summary(runs: Iterable[Run], *, fmin: float = 0.0, fmax: float | No
         if progress is not None:
             progress("reading runs", i + 1, len(taxi))
     rows, spectra = [], []
+    noisy: list[tuple[float, str, Peak]] = []
     for i, (run, ch) in enumerate(zip(taxi, loaded, strict=True)):
         if progress is not None:
             progress("spectra and peaks", i, len(taxi))
@@ -641,19 +789,27 @@ def campaign_summary(runs: Iterable[Run], *, fmin: float = 0.0, fmax: float | No
             s = amplitude_spectrum(ch, quantity=q, window=window, highpass_hz=highpass_hz,
                                    detrend=detrend)
             specs.append(s)
-            found = find_peaks(s, count=1, fmin=lo, fmax=hi)
+            found = find_peaks(s, count=1, fmin=lo, fmax=hi, min_snr=min_snr)
             peak = found[0] if found else None
             values[f"{q}_amplitude_{_slug(UNITS[q])}"] = peak.amplitude if peak else math.nan
             values[f"{q}_frequency_hz"] = peak.frequency_hz if peak else math.nan
+            values[f"{q}_snr"] = peak.snr if peak else math.nan
+            if found.below_noise:
+                noisy.append((run.speed_m_s, q, found.below_noise[0]))
         rows.append(SummaryRow(run.speed_m_s, run.file, run.channel, **values))
         spectra.append(tuple(specs))
-    base = rows[0]
+    refs = {}
+    for q in QUANTITIES:   # the lowest speed whose peak stands above noise
+        above = [r for r in rows if r.amplitude(q) > 0]
+        refs[q] = min(above, key=lambda r: r.speed_m_s) if above else None
 
     def ratio(row: SummaryRow, q: str) -> float:
-        b = base.amplitude(q)
-        return row.amplitude(q) / b if b else math.nan
+        ref = refs[q]
+        return row.amplitude(q) / ref.amplitude(q) if ref is not None else math.nan
 
     ratios: list[dict[str, Any]] = [{f"{q}_ratio": ratio(r, q) for q in QUANTITIES}
                                     for r in rows]
     rows = [replace(r, **x) for r, x in zip(rows, ratios, strict=True)]
-    return CampaignSummary(tuple(rows), tuple(spectra), lo, hi, highpass_hz, window, detrend)
+    speeds = tuple(math.nan if (ref := refs[q]) is None else ref.speed_m_s for q in QUANTITIES)
+    return CampaignSummary(tuple(rows), tuple(spectra), lo, hi, highpass_hz, window, detrend,
+                           min_snr, speeds, tuple(noisy))
