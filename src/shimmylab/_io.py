@@ -1,13 +1,17 @@
 """File output: atomic paths, dataset attributes, netCDF and CSV writers.
 
-A result file is either complete or absent.
+A result file is either complete or absent, and so is the set of outputs of
+one command (:func:`output_run`): every output is tried before any work
+(:func:`check_writable`, :func:`probe_writable`) and they are put in place
+together when the command succeeds; a write that fails is one
+:class:`WriteError` line naming the file, never a traceback.
 """
 
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import csv
-import errno
 import glob
 import math
 import os
@@ -42,11 +46,6 @@ def report(progress: Progress | None, stage: str, done: float, total: float | No
 
 class WriteError(InputError):
     """An output could not be written (a full disk, no permission); nothing was left."""
-
-
-#: errno values that mean "the environment refuses the write", reported in one line
-_WRITE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM,
-                 errno.EFBIG, errno.EISDIR, errno.ENOTDIR, errno.EEXIST, errno.EIO}
 
 
 def _temp_prefix(target: Path) -> str:
@@ -100,6 +99,222 @@ def file_mode() -> int:
     return 0o666 & ~current_umask()
 
 
+def _reason(exc: OSError) -> str:
+    """The one-line reason of an OSError: its strerror, else its errno's, else its text."""
+    if exc.strerror:
+        return exc.strerror
+    return os.strerror(exc.errno) if exc.errno else str(exc) or type(exc).__name__
+
+
+def _key(path: str | os.PathLike) -> str:
+    return os.path.abspath(os.fspath(path))
+
+
+def _missing_folders(folder: Path) -> list[Path]:
+    """``folder`` and its ancestors that do not exist yet, deepest first."""
+    missing = []
+    folder = Path(os.path.abspath(folder))
+    while not folder.exists() and folder != folder.parent:
+        missing.append(folder)
+        folder = folder.parent
+    return missing
+
+
+class OutputRun:
+    """The output files of one command, put in place together or not at all.
+
+    Use :func:`output_run`. While it is active, every output checked with
+    :func:`check_writable` (each output flag of a command, before any work) is
+    claimed: :func:`atomic_path` and :func:`atomic_folder` write a claimed
+    target (or a file inside a claimed folder) to its temporary file as always,
+    but move it into place only when the whole command has succeeded
+    (:meth:`commit`: renames, which need no space). If anything fails first, the
+    temporary files are removed and no claimed output is created or replaced
+    (:meth:`rollback`): "nothing was written" is true. Files written without a
+    claim (a chunk store, a cache) are put in place at once, as before; work
+    that must wait for the outputs (removing a chunk store) is registered with
+    :func:`after_outputs`, so that a failed run keeps the store and resumes.
+    """
+
+    def __init__(self) -> None:
+        self.files: set[str] = set()
+        self.folders: set[str] = set()
+        self.pending: dict[str, tuple[Path, Path]] = {}  # target -> (temporary, target)
+        self.stages: list[tuple[Path, Path]] = []  # (staging folder, target folder)
+        self.after: list[tuple[Callable[[], Any], str | None]] = []
+        self.created: list[Path] = []  # folders missing when their output was claimed
+        self.suspended = 0
+
+    def claim(self, path: str | os.PathLike, *, folder: bool = False) -> None:
+        """Claim an output file (or folder) of this run."""
+        if self.suspended:
+            return
+        (self.folders if folder else self.files).add(_key(path))
+        target = Path(path)
+        for missing in _missing_folders(target if folder else target.parent):
+            if missing not in self.created:
+                self.created.append(missing)
+
+    def claims(self, path: str | os.PathLike) -> bool:
+        """Whether ``path`` is a claimed output or lies inside a claimed folder."""
+        if self.suspended:
+            return False
+        key = _key(path)
+        return key in self.files or key in self.folders or any(
+            key.startswith(f.rstrip(os.sep) + os.sep) for f in self.folders)
+
+    def defer(self, tmp: Path, target: Path) -> None:
+        old = self.pending.pop(_key(target), None)
+        if old is not None:  # written twice in one run: the later file wins
+            with contextlib.suppress(OSError):
+                os.unlink(old[0])
+        self.pending[_key(target)] = (tmp, target)
+
+    def commit(self) -> None:
+        """Move every output into place; on a failed rename undo the ones already moved."""
+        done: list[tuple[Path, Path | None, bool]] = []  # (target, backup of old, existed)
+        moves = list(self.pending.values())
+        self.pending = {}
+        current: Path | None = None
+        backup: Path | None = None
+        try:
+            for stage, target in self.stages:
+                current = target
+                for missing in reversed(_missing_folders(target)):
+                    missing.mkdir()
+                    self.created.append(missing)
+                moves += [(entry, target / entry.name) for entry in sorted(stage.iterdir())]
+            for tmp, target in moves:
+                current = target
+                existed, backup = os.path.lexists(target), None
+                if existed and target.is_file():  # the old file, until all are in place
+                    backup = tmp.parent / (f"{_temp_prefix(target)}{os.getpid()}."
+                                           f"{os.urandom(4).hex()}.part{target.suffix}")
+                    try:
+                        os.link(target, backup)
+                    except OSError:  # no hard links here: the old file cannot be kept
+                        backup = None
+                os.replace(tmp, target)
+                done.append((target, backup, existed))
+        except OSError as exc:
+            if backup is not None and (not done or done[-1][1] is not backup):
+                with contextlib.suppress(OSError):
+                    os.unlink(backup)  # the failed target's own: it still holds the old file
+            lost = self._undo(done)
+            self._discard(tmp for tmp, _ in moves)
+            tail = "nothing was written" if not lost else (
+                f"the rest was not written, and {', '.join(map(str, lost))} was already "
+                "replaced")
+            raise WriteError(f"{current}: cannot write ({_reason(exc)}); {tail}") from None
+        finally:
+            for stage, _ in self.stages:
+                shutil.rmtree(stage, ignore_errors=True)
+            self.stages = []
+        for _, backup, _ in done:
+            if backup is not None:
+                with contextlib.suppress(OSError):
+                    os.unlink(backup)
+        after, self.after = self.after, []
+        for callback, _ in after:
+            callback()
+
+    def _undo(self, done: list[tuple[Path, Path | None, bool]]) -> list[Path]:
+        """Put back what :meth:`commit` moved; return the targets whose old file is lost."""
+        lost = []
+        for target, backup, existed in reversed(done):
+            try:
+                if backup is not None:
+                    os.replace(backup, target)
+                elif existed:
+                    lost.append(target)
+                else:
+                    os.unlink(target)
+            except OSError:
+                lost.append(target)
+        self._remove_created()
+        return lost
+
+    def _discard(self, temporaries: Any) -> None:
+        for tmp in temporaries:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+
+    def _remove_created(self) -> None:
+        for folder in sorted(self.created, key=lambda f: len(f.parts), reverse=True):
+            with contextlib.suppress(OSError):
+                folder.rmdir()  # only if empty: a kept chunk store keeps its folder
+
+    def rollback(self) -> list[str]:
+        """Remove every temporary file and staging folder; return the stores kept."""
+        self._discard(tmp for tmp, _ in self.pending.values())
+        self.pending = {}
+        for stage, _ in self.stages:
+            shutil.rmtree(stage, ignore_errors=True)
+        self.stages = []
+        self._remove_created()
+        kept = [k for _, k in self.after if k is not None and os.path.exists(k)]
+        self.after = []
+        return kept
+
+
+_RUN: contextvars.ContextVar[OutputRun | None] = contextvars.ContextVar("output_run",
+                                                                        default=None)
+
+
+def active_run() -> OutputRun | None:
+    """The :class:`OutputRun` in force, or None (outside :func:`output_run`)."""
+    return _RUN.get()
+
+
+@contextlib.contextmanager
+def output_run() -> Iterator[OutputRun]:
+    """Collect the outputs of one command: all are put in place at the end, or none.
+
+    The command line runs every command inside one (``shimmylab.cli.run``); a
+    nested call joins the one in force. On success the claimed outputs are
+    moved into place (:meth:`OutputRun.commit`). On any exception they are not:
+    their temporary files are removed and an output that existed before keeps
+    its old content; a :class:`WriteError` (a full disk mid-run) says which
+    resume stores were kept, so its "nothing was written" stays true.
+    """
+    outer = _RUN.get()
+    if outer is not None:
+        yield outer
+        return
+    run = OutputRun()
+    token = _RUN.set(run)
+    try:
+        try:
+            yield run
+        except BaseException as exc:
+            kept = run.rollback()
+            if isinstance(exc, WriteError) and kept:
+                raise WriteError(f"{exc} (the completed chunks are kept in "
+                                 f"{', '.join(kept)}: the same command resumes)") from None
+            raise
+        run.commit()
+    finally:
+        _RUN.reset(token)
+
+
+def after_outputs(callback: Callable[[], Any], *, output: str | os.PathLike,
+                  keeps: str | None = None) -> None:
+    """Call ``callback`` once ``output`` is in place: now, or at the end of the run.
+
+    Inside :func:`output_run`, an ``output`` that is written but waits for the
+    run's other outputs (:meth:`OutputRun.commit`) defers the callback until
+    they are all in place; it is not called if the run fails. Otherwise (no
+    run, or ``output`` not waiting: a refused run) it is called now.
+    ``keeps``: the path that the callback removes (a chunk store); if the run
+    fails it is kept and the error message says so.
+    """
+    run = _RUN.get()
+    if run is None or _key(output) not in run.pending:
+        callback()
+    else:
+        run.after.append((callback, keeps))
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; move it into place on success.
@@ -107,11 +322,14 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     On any exception the temporary file is removed and ``path`` is untouched,
     so an interrupted or failed run never leaves a partial output file. Stale
     temporary files of an earlier, killed write are removed first
-    (:func:`clean_stale`). An environment that refuses the write (a full disk:
-    ENOSPC, a quota, a read-only file system, no permission) raises
-    :class:`WriteError` (an :class:`InputError`: one line, nothing written)
-    instead of an OSError traceback. The file gets the usual permissions of a
-    new file, ``0o666 & ~umask`` (:func:`file_mode`), not mkstemp's 0600.
+    (:func:`clean_stale`). Any OSError of creating, writing or renaming the
+    temporary file (a full disk, a quota, a read-only file system, no
+    permission, a folder that cannot hold files such as ``/proc``) raises
+    :class:`WriteError` naming ``path`` (an :class:`InputError`: one line,
+    nothing written) instead of an OSError traceback. The file gets the usual
+    permissions of a new file, ``0o666 & ~umask`` (:func:`file_mode`), not
+    mkstemp's 0600. Inside :func:`output_run`, a claimed output is moved into
+    place with the command's other outputs, at its end.
     """
     target = Path(path)
     tmp: str | None = None
@@ -124,16 +342,18 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         yield Path(tmp)
         # mkstemp makes the file 0600; an output gets the usual 0666 & ~umask
         os.chmod(tmp, file_mode())
-        os.replace(tmp, target)
+        run = _RUN.get()
+        if run is not None and run.claims(target):
+            run.defer(Path(tmp), target)
+            tmp = None  # the run moves it into place, or removes it
+        else:
+            os.replace(tmp, target)
     except OSError as exc:
-        full = exc.errno is None and "space" in str(exc).lower()  # h5py drops the errno
-        if exc.errno not in _WRITE_ERRNOS and not full:
-            raise
-        reason = exc.strerror or (os.strerror(exc.errno) if exc.errno else str(exc))
-        raise WriteError(f"{target}: cannot write ({reason}); nothing was written") from None
+        raise WriteError(f"{target}: cannot write ({_reason(exc)}); nothing was written") \
+            from None
     finally:
         if tmp is not None:
-            with contextlib.suppress(FileNotFoundError):
+            with contextlib.suppress(OSError):
                 os.unlink(tmp)
 
 
@@ -144,14 +364,17 @@ def atomic_folder(path: str | os.PathLike) -> Iterator[Path]:
     A command that writes several files (a study) writes them all into the
     staging folder; only when every one is complete are they moved into place
     (renames, which need no space). On any exception the staging folder is
-    removed, so a full disk leaves no part-written set of outputs; a write the
-    environment refuses raises :class:`WriteError`. Staging folders of killed
+    removed, so a full disk leaves no part-written set of outputs; any OSError
+    raises :class:`WriteError` naming ``path``. Staging folders of killed
     runs are removed by the next (:func:`clean_stale`'s rule: a dead pid).
+    Inside :func:`output_run`, a claimed folder is filled at the end of the run.
     """
     target = Path(path)
     parent = target.parent if str(target.parent) else Path(".")
     prefix = f".{target.name}."
     stage: Path | None = None
+    run = _RUN.get()
+    deferred = run is not None and run.claims(target)
     try:
         parent.mkdir(parents=True, exist_ok=True)
         for entry in parent.glob(f"{glob.escape(prefix)}*.staging"):
@@ -160,19 +383,48 @@ def atomic_folder(path: str | os.PathLike) -> Iterator[Path]:
                 shutil.rmtree(entry, ignore_errors=True)
         stage = Path(tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}.", suffix=".staging",
                                       dir=parent))
-        yield stage
+        if run is not None:
+            run.suspended += 1  # files inside the stage are the stage's, put in place now
+        try:
+            yield stage
+        finally:
+            if run is not None:
+                run.suspended -= 1
+        if deferred and run is not None:
+            run.stages.append((stage, target))
+            stage = None  # the run moves its files into place, or removes it
+            return
         target.mkdir(parents=True, exist_ok=True)
         for entry in sorted(stage.iterdir()):
             os.replace(entry, target / entry.name)
     except OSError as exc:
-        full = exc.errno is None and "space" in str(exc).lower()
-        if exc.errno not in _WRITE_ERRNOS and not full:
-            raise
-        reason = exc.strerror or (os.strerror(exc.errno) if exc.errno else str(exc))
-        raise WriteError(f"{target}: cannot write ({reason}); nothing was written") from None
+        raise WriteError(f"{target}: cannot write ({_reason(exc)}); nothing was written") \
+            from None
     finally:
         if stage is not None:
             shutil.rmtree(stage, ignore_errors=True)
+
+
+def probe_writable(option: str, path: str | os.PathLike, *, folder: bool = False) -> None:
+    """Create and remove a temporary file where ``path`` will be written, as the writer would.
+
+    The folder is the output's own (or, if it does not exist yet, its nearest
+    existing ancestor, where it will be created). This catches what permission
+    bits do not show (``/proc`` and ``/sys`` refuse files even to root; a
+    read-only mount). Raises :class:`WriteError` naming ``option`` and ``path``.
+    """
+    target = Path(path)
+    where = Path(os.path.abspath(target if folder else target.parent))
+    while not where.exists() and where != where.parent:
+        where = where.parent
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f"{_temp_prefix(target)}{os.getpid()}.",
+                                   suffix=".part" + target.suffix, dir=where)
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as exc:
+        raise WriteError(f"{option} {path}: cannot write there ({_reason(exc)}); nothing was "
+                         "written") from None
 
 
 def check_suffix(option: str, path: str | None, *allowed: str) -> None:
@@ -192,8 +444,12 @@ def check_writable(option: str, path: str | os.PathLike, *, folder: bool = False
     """Refuse, before any work, an output path that cannot be written.
 
     An output file that is an existing folder (or, with ``folder=True``, an
-    output folder that is an existing file), a parent that is a file, or a
-    parent folder without write permission.
+    output folder that is an existing file), a parent that is a file, a
+    parent folder without write permission, or a folder that refuses a new
+    file whatever its permissions say (:func:`probe_writable`: a temporary
+    file is created there and removed). Inside :func:`output_run` the path is
+    claimed as an output of the run (:class:`OutputRun`): it is put in place
+    with the run's other outputs, or not at all.
     """
     target = Path(path)
     if folder:
@@ -212,6 +468,10 @@ def check_writable(option: str, path: str | os.PathLike, *, folder: bool = False
         raise InputError(f"{option} {path}: {parent} is a file, not a folder")
     if parent.is_dir() and not os.access(parent, os.W_OK | os.X_OK):
         raise InputError(f"{option} {path}: no permission to write in {parent}")
+    probe_writable(option, path, folder=folder)
+    run = _RUN.get()
+    if run is not None:
+        run.claim(path, folder=folder)
 
 
 def base_attrs(gear: Any) -> dict[str, Any]:

@@ -16,6 +16,8 @@ import sys
 import typer
 from typer.main import get_command_name
 
+from shimmylab._io import output_run
+
 # isort: off
 from shimmylab.cli import stability, studies, uncertainty, nonlinear, testbench, report, models  # noqa: F401  (registers, in help order)
 # isort: on
@@ -58,7 +60,9 @@ def run(argv: list[str] | None = None) -> int:
     """Run the command line on ``argv``; return the exit status (2 for bad input)."""
     args = sys.argv[1:] if argv is None else list(argv)
     try:
-        code = _app_for(args)(args=args, prog_name="shimmylab", standalone_mode=False)
+        # every output of the command is put in place when it succeeds, or none (OutputRun)
+        with output_run():
+            code = _app_for(args)(args=args, prog_name="shimmylab", standalone_mode=False)
     except InputError as exc:
         print(f"error: {as_flags(args, str(exc))}", file=sys.stderr)
         return 2

@@ -48,6 +48,7 @@ from shimmylab._io import (
     RESUMED,
     Progress,
     WriteError,
+    after_outputs,
     atomic_path,
     base_attrs,
     check_suffix,
@@ -565,9 +566,16 @@ def _load_chunk(path: Path, tasks: Sequence[dict], i: int) -> dict[str, np.ndarr
 
 
 def finish_chunks(out: str | None) -> None:
-    """Remove the chunk store once the final output is written."""
+    """Remove the chunk store once the final output is written.
+
+    Inside :func:`shimmylab._io.output_run` (a command), once ``out`` is written
+    but not yet in place, the store is removed only when all the command's
+    outputs are: a later output that fails (a full disk) leaves the store, so
+    that the same command resumes. Otherwise (a refused run) it is removed now.
+    """
     if out:
-        shutil.rmtree(f"{out}.partial", ignore_errors=True)
+        after_outputs(lambda: shutil.rmtree(f"{out}.partial", ignore_errors=True),
+                      output=out, keeps=f"{out}.partial")
 
 
 # ----------------------------------------------------------------- outputs
