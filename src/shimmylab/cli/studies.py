@@ -71,7 +71,7 @@ def sweep_cmd(source: SourceArg = None,
     gear = _gear(source, set_, tire, option)
     axes = [parse_grid(g, gear.model.Parameters.names()) for g in grid]
     _check_not_set(gear, axes)
-    _note_unused_axes(gear, [a.name for a in axes])
+    _note_unused_axes(gear, axes)
     with progress_bar(quiet) as progress, executor(scheduler=scheduler, workers=workers) \
             as runner:
         ds = sweep(gear, axes, vmin=vmin, vmax=vmax, chunk=chunk, out=out, runner=runner,
@@ -149,14 +149,21 @@ def _axes_from_grid(gear: Gear, grid: list[str] | None):
     names = [SPEED, *gear.model.Parameters.names()]
     axes = [parse_grid(g, names) for g in grid or []]
     _check_not_set(gear, axes)
-    _note_unused_axes(gear, [a.name for a in axes if a.name != SPEED])
+    _note_unused_axes(gear, [a for a in axes if a.name != SPEED])
     return axes
 
 
-def _note_unused_axes(gear: Gear, names: list[str]) -> None:
-    """A note (stderr) for an axis the gear's equations do not use: its results are flat."""
-    if not names:
+def _note_unused_axes(gear: Gear, axes) -> None:
+    """A note (stderr) for an axis the gear's equations do not use: its results are flat.
+
+    The grid is validated first: an axis the gear refuses gets its error alone.
+    """
+    from shimmylab.studies.sweeps import check_grid_values
+
+    if not axes:
         return
+    check_grid_values(gear, axes)
+    names = [a.name for a in axes]
     model = gear.model
     used = model.used_parameters(gear.values(), gear.options)
     defaults = {name: allowed[0] for name, allowed in model.options.items()}
