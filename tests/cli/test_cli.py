@@ -414,3 +414,27 @@ def test_a_grid_axis_the_equations_do_not_use_is_noted(capsys, tmp_path):
     assert len(speeds) == 1
     code, _, err = cli(capsys, "sweep", "--quiet", "--grid", "Csh=0:100:3", "--out", str(out))
     assert code == 0 and "nothing changes along" not in err
+
+
+def test_a_library_warning_is_one_warning_line(capsys, monkeypatch):
+    """A Python warning raised inside a command (BoundaryWarning from a study map, say) is
+    one line ``warning: ...`` on stderr, not a file:line dump with a source line."""
+    import warnings
+
+    import shimmylab.linear.stability as stability
+
+    original = stability.critical_speeds
+
+    def warns(*args, **kwargs):
+        warnings.warn("a curve may be missing:\n  between two cells", UserWarning,
+                      stacklevel=2)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(stability, "critical_speeds", warns)
+    code, out, err = cli(capsys, "critical")
+    assert code == 0 and "critical shimmy speed" in out
+    assert err == "warning: a curve may be missing: between two cells\n"
+    with warnings.catch_warnings(record=True) as seen:  # the filters are the caller's again
+        warnings.simplefilter("always")
+        warnings.warn("after", UserWarning, stacklevel=1)
+    assert [str(w.message) for w in seen] == ["after"]

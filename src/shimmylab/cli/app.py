@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import re
 import sys
+import warnings
 
 import typer
 from typer.main import get_command_name
@@ -60,8 +61,10 @@ def run(argv: list[str] | None = None) -> int:
     """Run the command line on ``argv``; return the exit status (2 for bad input)."""
     args = sys.argv[1:] if argv is None else list(argv)
     try:
-        # every output of the command is put in place when it succeeds, or none (OutputRun)
-        with output_run():
+        # every output of the command is put in place when it succeeds, or none (OutputRun);
+        # a warning the library raises is one line `warning: ...`, as the commands' own
+        with output_run(), warnings.catch_warnings():
+            warnings.showwarning = _show_warning
             code = _app_for(args)(args=args, prog_name="shimmylab", standalone_mode=False)
     except InputError as exc:
         print(f"error: {as_flags(args, str(exc))}", file=sys.stderr)
@@ -78,6 +81,12 @@ def run(argv: list[str] | None = None) -> int:
             return 2
         raise
     return code if isinstance(code, int) else 0
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A Python warning as one line on stderr: ``warning: MESSAGE`` (no file, no source line)."""
+    text = " ".join(str(message).split())
+    print(f"warning: {text}", file=sys.stderr)
 
 
 #: the argument names a library message starts with: ``speed:``, ``t_end/dt:``, ``runway LENGTH:``
