@@ -156,13 +156,16 @@ def _axes_from_grid(gear: Gear, grid: list[str] | None):
 def _note_unused_axes(gear: Gear, axes) -> None:
     """A note (stderr) for an axis the gear's equations do not use: its results are flat.
 
-    The grid is validated first: an axis the gear refuses gets its error alone.
+    Not for a grid the gear refuses: the command's own check says what is wrong, alone.
     """
     from shimmylab.studies.sweeps import check_grid_values
 
     if not axes:
         return
-    check_grid_values(gear, axes)
+    try:
+        check_grid_values(gear, axes)
+    except InputError:
+        return
     names = [a.name for a in axes]
     model = gear.model
     used = model.used_parameters(gear.values(), gear.options)

@@ -383,7 +383,15 @@ class Extreme:
     step: float
 
     def text(self, name: str, unit: str) -> str:
-        """The extreme in words; a grid-limited one says so, with its grid step."""
+        """The extreme in words; a grid-limited one says so, with its grid step.
+
+        Parameters
+        ----------
+        name : str
+            The parameter's name.
+        unit : str
+            Its unit (none shown for a dimensionless one).
+        """
         where = _with_unit(f"{self.at:.4g}", unit)
         if self.refined:
             return f"{self.kind} {self.critical_speed_m_s:.1f} m/s at {name} = {where}"
