@@ -316,6 +316,12 @@ def test_curve_effect_describes_the_whole_curve():
     # a dimensionless axis: no unit written (a trailing "-" reads as a minus sign)
     assert curve_effect(x, shifted(x), "-", "zeta", extremes=[e]) == \
         "maximum 100.0 m/s at zeta = 0.337"
+    # a search that finds no crossing (NaN everywhere) refines nothing: the grid point's
+    # text, not "refined" (it was refined=True and dropped the grid step)
+    (e,) = curve_extremes(x, hump, lambda p: np.nan)
+    assert not e.refined and (e.at, e.critical_speed_m_s) == (x[3], hump[3])
+    assert curve_effect(x, hump, "m", "Lg", extremes=[e]) == \
+        "maximum 1.0 m/s at the grid point Lg = 0.3 m (grid step 0.1 m)"
 
 
 def test_coverage_says_where_the_data_stops():

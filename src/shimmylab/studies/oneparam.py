@@ -400,11 +400,11 @@ class Extreme:
 
 
 def refine_extreme(f: Callable[[float], float], lo: float, hi: float, x0: float, y0: float, *,
-                   largest: bool) -> tuple[float, float]:
+                   largest: bool) -> tuple[float, float, bool]:
     """The extreme of ``f`` on ``[lo, hi]``: bounded Brent (:func:`scipy.optimize.minimize_scalar`).
 
-    ``x0, y0``: the best grid point; it is returned if the search finds nothing
-    better (``f`` not unimodal there, or NaN: no crossing).
+    ``x0, y0``: the best grid point; it is returned, not refined, if the search
+    finds nothing as good (``f`` not unimodal there, or NaN: no crossing).
 
     Parameters
     ----------
@@ -419,8 +419,9 @@ def refine_extreme(f: Callable[[float], float], lo: float, hi: float, x0: float,
 
     Returns
     -------
-    (float, float)
-        Where, and the critical speed there.
+    (float, float, bool)
+        Where, the critical speed there, and whether the search found it (False:
+        the grid point is returned).
     """
     from scipy.optimize import minimize_scalar
 
@@ -433,9 +434,9 @@ def refine_extreme(f: Callable[[float], float], lo: float, hi: float, x0: float,
     res = minimize_scalar(cost, bounds=(lo, hi), method="bounded",
                           options={"xatol": EXTREME_XTOL * (hi - lo)})
     y = f(float(res.x))
-    if np.isfinite(y) and sign * y < sign * y0:
-        return float(res.x), float(y)
-    return x0, y0
+    if np.isfinite(y) and sign * y <= sign * y0:
+        return float(res.x), float(y), True
+    return x0, y0, False
 
 
 def curve_extremes(x: np.ndarray, y: np.ndarray,
@@ -462,9 +463,8 @@ def curve_extremes(x: np.ndarray, y: np.ndarray,
         step = float(max(x[k] - x[k - 1], x[k + 1] - x[k]))
         at, v, refined = float(x[k]), float(y[k]), False
         if refine is not None and np.isfinite(y[k - 1]) and np.isfinite(y[k + 1]):
-            at, v = refine_extreme(refine, float(x[k - 1]), float(x[k + 1]), at, v,
-                                   largest=kind == "maximum")
-            refined = True
+            at, v, refined = refine_extreme(refine, float(x[k - 1]), float(x[k + 1]), at, v,
+                                            largest=kind == "maximum")
         out.append(Extreme(kind, v, at, refined, step))
     return out
 
