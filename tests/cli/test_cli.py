@@ -431,10 +431,8 @@ def test_a_library_warning_is_one_warning_line(capsys, monkeypatch):
         return original(*args, **kwargs)
 
     monkeypatch.setattr(stability, "critical_speeds", warns)
+    before = warnings.showwarning, list(warnings.filters)
     code, out, err = cli(capsys, "critical")
     assert code == 0 and "critical shimmy speed" in out
     assert err == "warning: a curve may be missing: between two cells\n"
-    with warnings.catch_warnings(record=True) as seen:  # the filters are the caller's again
-        warnings.simplefilter("always")
-        warnings.warn("after", UserWarning, stacklevel=1)
-    assert [str(w.message) for w in seen] == ["after"]
+    assert (warnings.showwarning, list(warnings.filters)) == before  # the caller's again
