@@ -1201,6 +1201,23 @@ class CaseSummary(Result):
     frequency_quantiles: dict[str, float]
     quantile_status: dict[str, str] = field(default_factory=dict)
 
+    def quantile_text(self, q: str) -> str:
+        """Quantile ``q`` (``"q5"`` ...) as printed: its value [m/s] to 0.1, or why none.
+
+        ``"> vmax"`` where censored, ``"n/a (too few samples)"`` where the run
+        cannot estimate it (:attr:`quantile_status`).
+
+        Parameters
+        ----------
+        q : str
+            A key of :attr:`quantiles`.
+        """
+        v = self.quantiles[q]
+        if math.isfinite(v):
+            return format(v, ".1f")
+        too_few = self.quantile_status.get(q) == "too few samples"
+        return "n/a (too few samples)" if too_few else "> vmax"
+
 
 QUANTILES = (0.001, 0.01, 0.05, 0.5, 0.95)
 
@@ -1296,7 +1313,7 @@ class MonteCarloResult(DatasetResult):
             if math.isfinite(req):
                 row += f" {f(c.probability, '.3g')} | {f(c.probability_low, '.3g')} to " \
                        f"{f(c.probability_high, '.3g')} |"
-            row += "".join(f" {_quantile_text(c, q)} |" for q in qs)
+            row += "".join(f" {c.quantile_text(q)} |" for q in qs)
             row += f" {f(c.frequency_quantiles.get('q50', math.nan), '.2f')} |"
             lines.append(row)
         if math.isfinite(req):
@@ -1312,13 +1329,6 @@ class MonteCarloResult(DatasetResult):
                 "interval": self.interval, "sampler": self.sampler,
                 "speed_range_m_s": jsonable(self.dataset.attrs.get("speed_range_m_s")),
                 "spec": self.dataset.attrs.get("spec", "")}
-
-
-def _quantile_text(case: CaseSummary, q: str) -> str:
-    v = case.quantiles[q]
-    if math.isfinite(v):
-        return format(v, ".1f")
-    return "> vmax" if case.quantile_status.get(q) == "above vmax" else "n/a (too few samples)"
 
 
 def _case_name(case: Sequence[str]) -> str:
