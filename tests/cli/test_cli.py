@@ -414,6 +414,16 @@ def test_a_grid_axis_the_equations_do_not_use_is_noted(capsys, tmp_path):
     assert len(speeds) == 1
     code, _, err = cli(capsys, "sweep", "--quiet", "--grid", "Csh=0:100:3", "--out", str(out))
     assert code == 0 and "nothing changes along" not in err
+    # a gear file with damper = quadratic: the axis is noted once, not also as the file's value
+    # (the grid replaces it)
+    assert cli(capsys, "params", "template", "xiao2025", "--out", str(tmp_path / "g.toml"))[0] == 0
+    text = (tmp_path / "g.toml").read_text().replace('damper = "linear"', 'damper = "quadratic"')
+    (tmp_path / "g.toml").write_text(text.replace("# Cq = ", "Cq = "))
+    code, _, err = cli(capsys, "critical", str(tmp_path / "g.toml"))
+    assert code == 0 and err.count("note:") == 1 and "these values: Csh;" in err
+    code, _, err = cli(capsys, "sweep", str(tmp_path / "g.toml"), "--quiet", "--grid",
+                       "Csh=0:100:3", "--out", str(out))
+    assert code == 0 and err.count("note:") == 1 and "note: --grid Csh:" in err
 
 
 def test_a_library_warning_is_one_warning_line(capsys, monkeypatch):

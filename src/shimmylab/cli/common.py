@@ -71,7 +71,8 @@ def _console() -> Console:
 
 
 def _gear(source: str | None, sets: list[str] | None, tire: str | None,
-          option: list[str] | None, *, note_unused: bool = True) -> Gear:
+          option: list[str] | None, *, note_unused: bool = True,
+          grid: list[str] | None = None) -> Gear:
     pairs = [parse_assignment(text, option="--option") for text in option or []]
     _once("--option", [name for name, _ in pairs])
     _once("--set", [parse_assignment(text, option="--set")[0] for text in sets or []])
@@ -82,12 +83,22 @@ def _gear(source: str | None, sets: list[str] | None, tire: str | None,
                              "give one")
         options["tire"] = tire
     gear = load_source(source, sets=sets or [], options=options)
-    if note_unused and (note := unused_note(gear)):
+    # a --grid axis replaces the gear's value of it: noted as an axis (its own note), not as
+    # a value of the gear
+    axes = [g.partition("=")[0].strip() for g in grid or []]
+    if note_unused and (note := unused_note(gear, skip=axes)):
         print(note, file=sys.stderr)
     return gear
 
 
-def unused_note(gear: Gear) -> str | None:
+def options_phrase(gear: Gear) -> str:
+    """``options damper quadratic`` (those not at their default), or ``the default options``."""
+    defaults = {name: allowed[0] for name, allowed in gear.model.options.items()}
+    changed = ", ".join(f"{k} {v}" for k, v in gear.options.items() if defaults.get(k) != v)
+    return f"options {changed}" if changed else "the default options"
+
+
+def unused_note(gear: Gear, skip: list[str] | tuple[str, ...] = ()) -> str | None:
     """``note: ...`` naming the values the user gave that the gear's equations do not use.
 
     Given: set with ``--set``, or (a gear file) a value that the equations
@@ -103,7 +114,7 @@ def unused_note(gear: Gear) -> str | None:
     if not gear.overrides and gear.source in preset_names():
         return None
     used = model.used_parameters(values, gear.options)
-    unused = [n for n in values if n not in used]
+    unused = [n for n in values if n not in used and n not in skip]
     in_file = [n for n in unused if n not in gear.overrides]
     if in_file and gear.source not in preset_names():
         elsewhere: set[str] = set()
@@ -118,10 +129,8 @@ def unused_note(gear: Gear) -> str | None:
              if n in gear.overrides or n in in_file]
     if not named:
         return None
-    defaults = {name: allowed[0] for name, allowed in model.options.items()}
-    changed = ", ".join(f"{k} {v}" for k, v in gear.options.items() if defaults.get(k) != v)
     return (f"note: not used by the equations of model {model.name} with "
-            f"{'options ' + changed if changed else 'the default options'} and these values: "
+            f"{options_phrase(gear)} and these values: "
             f"{', '.join(named)}; {'its value has' if len(named) == 1 else 'their values have'}"
             " no effect")
 

@@ -30,6 +30,7 @@ from shimmylab.cli.common import (
     check_number,
     check_plot_path,
     flags,
+    options_phrase,
     progress_bar,
     save_figure,
 )
@@ -68,7 +69,7 @@ def sweep_cmd(source: SourceArg = None,
     if not out:
         raise InputError("--out: an output file (.nc or .csv) is required")
     check_output_path(out)
-    gear = _gear(source, set_, tire, option)
+    gear = _gear(source, set_, tire, option, grid=grid)
     axes = [parse_grid(g, gear.model.Parameters.names()) for g in grid]
     _check_not_set(gear, axes)
     _note_unused_axes(gear, axes)
@@ -166,16 +167,12 @@ def _note_unused_axes(gear: Gear, axes) -> None:
         check_grid_values(gear, axes)
     except InputError:
         return
-    names = [a.name for a in axes]
-    model = gear.model
-    used = model.used_parameters(gear.values(), gear.options)
-    defaults = {name: allowed[0] for name, allowed in model.options.items()}
-    changed = ", ".join(f"{k} {v}" for k, v in gear.options.items() if defaults.get(k) != v)
-    for name in names:
+    used = gear.model.used_parameters(gear.values(), gear.options)
+    for name in (a.name for a in axes):
         if name not in used:
-            print(f"note: --grid {name}: not used by the equations of model {model.name} with "
-                  f"{'options ' + changed if changed else 'the default options'}; nothing "
-                  "changes along this axis", file=sys.stderr)
+            print(f"note: --grid {name}: not used by the equations of model {gear.model.name} "
+                  f"with {options_phrase(gear)}; nothing changes along this axis",
+                  file=sys.stderr)
 
 
 def _check_not_set(gear: Gear, axes) -> None:
@@ -224,7 +221,7 @@ def map_cmd(source: SourceArg = None,
     check_number("--speed", speed, minimum=0.0, inclusive=True, what="speed")
     _check_distinct_grid(grid, "a map")
     _check_map_speeds(speed, grid)
-    gear = _gear(source, set_, tire, option)
+    gear = _gear(source, set_, tire, option, grid=grid)
     axes = _axes_from_grid(gear, grid)
     if len(axes) != 2:
         raise InputError(f"--grid: a map needs exactly two axes (got {len(axes)})")
@@ -373,7 +370,7 @@ def boundary_cmd(source: SourceArg = None,
     if lines < 2:
         raise InputError(f"--lines: must be at least 2 (got {lines})")
     _check_map_speeds(speed, grid)
-    gear = _gear(source, set_, tire, option)
+    gear = _gear(source, set_, tire, option, grid=grid)
     axes = _plane_axes(gear, grid)
     if speed is None and "V" not in (axes[0].name, axes[1].name):
         raise InputError("--speed: a plane of two parameters needs a fixed speed")
