@@ -358,6 +358,14 @@ def test_record_that_is_no_sum_of_modes_gets_no_rate(capsys):
     assert s.growth_rate_1_s is None and s.modes == ()
     line = cmd._status_line("noise", 1.0, s, {"theta": "rad"})
     assert "not a sum of damped modes" in line
+    # a fit that explains the record but whose modes each carry too little of the shimmy
+    # state is not called "no sum of modes" (that would state a residual the fit did not have)
+    import dataclasses
+
+    good = dataclasses.replace(s, fit_residual=0.5 * MODE_MIN_SHARE ** 0.5)
+    line = cmd._status_line("weak", 1.0, good, {"theta": "rad"})
+    assert "not a sum of damped modes" not in line
+    assert f"no mode of the modal fit carries {MODE_MIN_SHARE:g} of the shimmy" in line
 
 
 def test_simulation_md_quotes_the_modal_fit(capsys):

@@ -120,9 +120,13 @@ def _status_line(title: str, speed: float, s: Any, units: dict[str, str]) -> str
         line += (f", growth rate not estimated (the fitted peaks span {s.fit_periods} periods, "
                  f"fewer than {MIN_FIT_PERIODS}; lengthen --t-end)")
     elif s.status in ("decaying", "growing") and s.fit_residual is not None and not s.modes:
-        line += (f", growth rate not estimated (the record is not a sum of damped modes: the "
-                 f"modal fit leaves {s.fit_residual ** 2:.2g} of it unexplained, at least "
-                 f"{MODE_MIN_SHARE:g})")
+        if s.fit_residual ** 2 >= MODE_MIN_SHARE:
+            line += (f", growth rate not estimated (the record is not a sum of damped modes: "
+                     f"the modal fit leaves {s.fit_residual ** 2:.2g} of it unexplained, at "
+                     f"least {MODE_MIN_SHARE:g})")
+        else:  # the fit is good, but no mode of it moves the shimmy state enough to name
+            line += (f", growth rate not estimated (no mode of the modal fit carries "
+                     f"{MODE_MIN_SHARE:g} of the shimmy state's mean square)")
     if s.frequency_hz is not None:
         line += f", frequency {s.frequency_hz:.4g} Hz"
     if len(s.modes) > 1 and s.forced is None:  # the record is a mixture: its other modes
