@@ -423,7 +423,10 @@ def probe_writable(option: str, path: str | os.PathLike, *, folder: bool = False
         os.close(fd)
         os.unlink(tmp)
     except OSError as exc:
-        raise WriteError(f"{option} {path}: cannot write there ({_reason(exc)}); nothing was "
+        # /proc says "No such file or directory" of a folder that exists: say what it is
+        there = (f"the folder {where} does not accept new files" if where.is_dir()
+                 else "cannot write there")
+        raise WriteError(f"{option} {path}: {there} ({_reason(exc)}); nothing was "
                          "written") from None
 
 

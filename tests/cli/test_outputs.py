@@ -71,8 +71,9 @@ def test_an_unwritable_output_is_refused_before_any_work(here, capsys, bad, argv
     captured = capsys.readouterr()
     lines = captured.err.strip().splitlines()
     assert code == 2, captured.err
-    assert lines == [lines[0]] and lines[0].startswith(f"error: {flag} {target}: cannot "
-                                                        "write"), captured.err
+    # /proc and /sys exist: the message says the folder refuses files (not "no such file")
+    assert lines == [lines[0]] and lines[0].startswith(
+        f"error: {flag} {target}: the folder {bad} does not accept new files ("), captured.err
     assert "nothing was written" in lines[0] and "Traceback" not in captured.err
     assert list(here.iterdir()) == []  # no earlier output, no chunk store, no temporary file
     assert captured.out == ""  # refused before any work: nothing computed, nothing said
@@ -85,7 +86,7 @@ def test_writers_turn_every_oserror_into_one_line(bad, tmp_path):
     with pytest.raises(WriteError, match=rf"^{bad}/x\.csv: cannot write \(.+\); nothing was "
                                          "written$"):
         write_table(f"{bad}/x.csv", [("a", "-")], [(1,)])
-    with pytest.raises(WriteError, match=rf"^x {bad}/x\.csv: cannot write there"):
+    with pytest.raises(WriteError, match=rf"^x {bad}/x\.csv: the folder {bad} does not accept"):
         check_writable("x", f"{bad}/x.csv")
     with pytest.raises(WriteError, match=rf"^{bad}/st: cannot write"), \
             atomic_folder(f"{bad}/st") as stage:
