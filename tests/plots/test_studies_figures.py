@@ -146,6 +146,8 @@ def test_study_maps_mark_the_codim_two_points_as_map_does(tmp_path, monkeypatch)
     assert styles == api_styles and set(styles) == {
         "HH: Hopf-Hopf (two modes on the boundary)"}
     assert len(marks) == len(api_marks) == 1
+    for fig in (figures["map-V-Lg.png"], figures["map-V-Csh.png"]):  # legends outside
+        _assert_legend_clear(fig)
     (m, x, y), (am, ax_, ay) = marks[0], api_marks[0]
     assert m == am == "s"
     assert (x, y) == pytest.approx((ax_, ay), rel=1e-9)
@@ -175,3 +177,45 @@ def test_curve_labels_are_written_where_they_hold():
             assert any(c.modes[k] == text for c in res.curves
                        for k in np.flatnonzero((c.x == x) & (c.y == y)))
         assert {"torsion", "lateral bending"} <= {t for t, _xy in notes}
+
+
+def _assert_legend_clear(fig):
+    """The legend lies outside the axes (and their x axis, and the colour bar), whole on the
+    figure; nothing drawn is cut at the figure's edges. Measured by the Agg renderer."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    fig.draw(renderer)
+    a = fig.axes[0]
+    legend = a.get_legend()
+    assert legend is not None
+    box = legend.get_window_extent(renderer)
+    assert not box.overlaps(a.get_window_extent(renderer))
+    assert not box.overlaps(a.xaxis.get_tightbbox(renderer))  # below the tick labels and label
+    for other in fig.axes[1:]:  # the colour bar
+        assert not box.overlaps(other.get_tightbbox(renderer))
+    whole = fig.bbox
+    assert whole.x0 <= box.x0 and box.x1 <= whole.x1 and whole.y0 <= box.y0 and box.y1 <= whole.y1
+    drawn = fig.get_tightbbox(renderer)  # inches
+    w, h = fig.get_size_inches()
+    assert drawn.x0 >= -1e-6 and drawn.y0 >= -1e-6 and drawn.x1 <= w + 1e-6 and drawn.y1 <= h + 1e-6
+    return [t.get_text() for t in legend.get_texts()]
+
+
+def test_map_legends_lie_outside_the_axes():
+    """Inside the axes (``loc="best"``) the legend of ``map --speed 100 --grid Csh=0:300:5
+    --grid Lg=0.25:1:5`` covered the black boundary curve below Lg ~ 0.4 m: the curve seemed
+    to end there. The map (MapResult.plot, as ``map --plot``) and the Hopf curves figure
+    (``boundary --plot``) draw their legends below the axes, every entry on the figure."""
+    import shimmylab as sl
+    from shimmylab.plots.studies import hopf_curves_figure
+
+    mp = sl.stability_map(sl.load(), speed=100.0, Csh=sl.linspace(0, 300, 5),
+                          Lg=sl.linspace(0.25, 1.0, 5))
+    assert len(mp.curves) == 2 and "HH" in [p.kind for p in mp.points]
+    for fig in (mp.plot(), hopf_curves_figure(mp.boundary)):
+        labels = _assert_legend_clear(fig)
+        assert "HH: Hopf-Hopf (two modes on the boundary)" in labels
+        assert sum(t.startswith(("boundary: ", "curve ")) for t in labels) == 2
+    # the curve the legend hid: drawn below Lg = 0.4 m, where the legend no longer lies
+    assert min(float(np.min(c.y)) for c in mp.curves) < 0.4

@@ -169,14 +169,23 @@ class Gear:
         options (a gear whose source cannot be read again, one built from text,
         reports none).
 
+        Which rule moved a value: the model API (:meth:`Model.dependent_values
+        <shimmylab.models.base.Model.dependent_values>` applies all its rules at
+        once, :meth:`Model.rules <shimmylab.models.base.Model.rules>` names them
+        without the parameters each writes) does not say. So ``"rule"`` lists
+        the rules in force, not the one that moved the value: with one rule in
+        force (xiao2025's ``strut``) that is the rule; with several, the note
+        says "by the rules in force (...)" and does not pick one.
+
         Returns
         -------
         dict
             name -> ``{"source_value": float, "rule": [rule names], "from": [names],
             "note": str}``: the source's own value, the rules in force
-            (:meth:`rules`), the overridden parameters whose change alone moves
-            it, and that in words (``moved by rule strut = geometry from Lg;
-            xiao2025-table1 gives 130600``).
+            (:meth:`rules`; see above), the overridden parameters whose change
+            alone moves it, and that in words (``moved by rule strut = geometry
+            from Lg; xiao2025-table1 gives 130600``; with two rules ``moved by the
+            rules in force (strut = geometry, tire = linear) from Lg; ...``).
         """
         if not self.overrides:
             return {}
@@ -196,9 +205,11 @@ class Gear:
                 if alone.get(k) != base.get(k):
                     triggers[k].append(name)
         rules = self.rules()
-        # a rule's line starts with its setting ("strut = geometry: ...")
-        named = (f"rule {', '.join(text.split(':')[0] for text in rules.values())}"
-                 if rules else "the model's rules")
+        # a rule's line starts with its setting ("strut = geometry: ..."); which of several
+        # rules moved a value is not known (the docstring), so all of them are named as such
+        settings = ", ".join(text.split(":")[0] for text in rules.values())
+        named = ("the model's rules" if not rules else f"rule {settings}" if len(rules) == 1
+                 else f"the rules in force ({settings})")
 
         def note(k: str) -> str:
             after = f" from {', '.join(triggers[k])}" if triggers[k] else ""

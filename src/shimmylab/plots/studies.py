@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 from matplotlib.colors import SymLogNorm
 from matplotlib.figure import Figure
+from matplotlib.transforms import ScaledTranslation
 
 from shimmylab.linear.stability import critical_speeds
 from shimmylab.plots.common import panels, wrap_title
@@ -15,7 +16,7 @@ from shimmylab.plots.stability import vgf_figure
 
 __all__ = ["study_figure", "map_figure", "sweep_figure", "map_result_figure", "limit_figure",
            "margin_figure", "hopf_curves_figure", "draw_criticality", "growth_norm",
-           "label_modes"]
+           "label_modes", "legend_below"]
 
 #: relative jump of the onset frequency between two study points taken as a change of
 #: the critical mode (the curves are broken there)
@@ -355,7 +356,8 @@ def map_figure(ds: Any, curves: Any, xname: str, yname: str, *, title: str = "",
     ``|growth rate|`` on either side, whatever the two sides' ranges (a gear
     whose stable side reaches -0.017 1/s and unstable side 2.5 1/s is not drawn
     as equally deep blue and red), and both sides stay visible; the lines are the
-    stability boundary by continuation, each named in the legend by its
+    stability boundary by continuation, each named in the legend (below the
+    axes, :func:`legend_below`) by its
     mode (solid: Hopf, dashed: divergence). Where a Hopf curve carries the
     first Lyapunov coefficient (:func:`shimmylab.studies.boundary.hopf_curves`)
     its subcritical part is drawn over it in red dashes, and the
@@ -422,12 +424,12 @@ def map_figure(ds: Any, curves: Any, xname: str, yname: str, *, title: str = "",
         label_modes(a, c)
         seen.add(name)
     draw_criticality(a, curves, points)
-    if curves or handles:
-        a.legend(handles=[*a.get_legend_handles_labels()[0], *handles], fontsize=7, loc="best")
     ux = ds[xname].attrs.get("units", "")
     uy = ds[yname].attrs.get("units", "")
     a.set_xlabel(_axis_label(ds[xname].attrs.get('long_name', xname), ux, sx))
     a.set_ylabel(_axis_label(ds[yname].attrs.get('long_name', yname), uy, sy))
+    if curves or handles:  # below the axes: inside, it hid the curves it lay on
+        legend_below(a, [*a.get_legend_handles_labels()[0], *handles], grow=ax is None)
     attrs = ds.attrs
     head = title or _gear_head(attrs)
     fixed = ds["V"] if "V" in ds.coords and ds["V"].ndim == 0 else None
@@ -441,6 +443,49 @@ def map_figure(ds: Any, curves: Any, xname: str, yname: str, *, title: str = "",
                            f"except where a rule moves them): {held}{ruled}", 110), fontsize=7)
     fig.tight_layout()
     return fig
+
+
+#: space between the x axis' label and a legend drawn below it [inches]
+LEGEND_GAP = 0.08
+
+
+def legend_below(a: Any, handles: Any = None, *, grow: bool = False) -> Any:
+    """The legend of ``a`` drawn below its x axis (tick labels and label), outside the axes.
+
+    A legend inside the axes covers what it lies on (a map's boundary curve below
+    ``Lg = 0.4 m`` looked as if it ended there). The legend is anchored to the
+    axes' bottom edge and moved down by the height the x axis takes, in inches, so
+    it stays below the label when a layout (``tight_layout``) moves or resizes the
+    axes; the layout then makes room for it.
+
+    Parameters
+    ----------
+    a : matplotlib Axes
+        The axes whose legend it is (their x axis already labelled).
+    handles : list of artists, optional
+        The legend's entries (default: the axes' labelled artists).
+    grow : bool
+        Make the figure taller by the legend's height (for a figure the caller
+        did not give: the axes keep their height).
+
+    Returns
+    -------
+    matplotlib.legend.Legend
+    """
+    fig = a.get_figure(root=True)
+    # the x axis' extent below the axes [pixels at the figure's dpi]: ticks, tick labels, label
+    below = a.get_window_extent().y0 - a.xaxis.get_tightbbox().y0
+    shift = ScaledTranslation(0.0, -(max(below, 0.0) / fig.dpi + LEGEND_GAP),
+                              fig.dpi_scale_trans)
+    legend = a.legend(handles=handles if handles is not None else
+                      a.get_legend_handles_labels()[0], fontsize=7, loc="upper center",
+                      bbox_to_anchor=(0.5, 0.0), bbox_transform=a.transAxes + shift,
+                      borderaxespad=0.0)
+    if grow:
+        w, h = fig.get_size_inches()
+        tall = legend.get_window_extent().height / fig.dpi
+        fig.set_size_inches(w, h + tall + LEGEND_GAP)
+    return legend
 
 
 def _gear_head(attrs: Any) -> str:
@@ -484,10 +529,10 @@ def hopf_curves_figure(result: Any, *, ax: Any = None, title: str = "") -> Figur
                label=f"curve {i}: {curve_name(c)} ({c.kind}{crit})")
         label_modes(a, c)
     draw_criticality(a, result.curves, result.points)
-    if result.curves:
-        a.legend(fontsize=7, loc="best")
     a.set_xlabel(f"{result.xname} [{result.xunit}]")
     a.set_ylabel(f"{result.yname} [{result.yunit}]")
+    if result.curves:  # below the axes, as a map's
+        legend_below(a, grow=ax is None)
     a.grid(alpha=0.3)
     fixed = f" at V = {result.speed:g} m/s" if result.speed is not None else ""
     gear = {"source": result.source, "model": result.model,

@@ -165,7 +165,9 @@ def describe_gear(gear: Gear) -> GearDescription:
             prov, note = SET, ""
         elif name in moved:
             # "moved by rule: strut = geometry from Lg; ... gives ..." as the table shows it
-            prov, note = MOVED, moved[name]["note"].removeprefix("moved by rule ")
+            # ("... by the rules in force (...) from Lg" where several rules are in force)
+            prov, note = MOVED, moved[name]["note"].removeprefix("moved by rule ") \
+                .removeprefix("moved by ")
         elif name in gear.assumed:
             prov, note = ASSUMED, gear.assumed[name]
         elif value is None:
