@@ -375,6 +375,9 @@ class _Plane:
         #: (:meth:`build_surrogate`), used while tracing when ``exact`` is False
         self.cheb: tuple[int, list[int], np.ndarray] | None = None
         self.exact = True
+        #: the axes' units, x then y
+        self.units = [("m/s" if a.name == SPEED else gear.model.Parameters.unit(a.name))
+                      for a in (xaxis, yaxis)]
 
     def params(self, z: np.ndarray) -> tuple[dict[str, Any], np.ndarray]:
         """Parameter values and speeds at real points z (K, 2)."""
@@ -1025,8 +1028,7 @@ def boundary_curves(gear: Gear, xaxis: GridAxis, yaxis: GridAxis, *,
     check_linear_axes(xaxis, yaxis)
     plane = _Plane(gear, xaxis, yaxis, speed, mapper)
     curves = [_make_curve(plane, r) for r in _trace_all(plane, xaxis, yaxis, grid, lines)]
-    units = [("m/s" if a.name == SPEED else gear.model.Parameters.unit(a.name))
-             for a in (xaxis, yaxis)]
+    units = plane.units
     for line in _missed_lines(plane, units):
         warnings.warn(line, BoundaryWarning, stacklevel=2)
     return curves
@@ -1300,8 +1302,7 @@ def hopf_curves(gear: Gear, xaxis: GridAxis, yaxis: GridAxis, *, speed: float | 
     pairs: list[list[tuple[float, int]]] = []   # per point: (|Im| of a pair, its curve)
     pair_lams: list[np.ndarray] = []            # per point: the eigenvalues on the axis
     tried: set[int] = set()
-    units = [("m/s" if a.name == SPEED else gear.model.Parameters.unit(a.name))
-             for a in (xaxis, yaxis)]
+    units = plane.units
     i = 0
     while i < len(raws):
         raw = raws[i]
