@@ -219,3 +219,20 @@ def test_map_legends_lie_outside_the_axes():
         assert sum(t.startswith(("boundary: ", "curve ")) for t in labels) == 2
     # the curve the legend hid: drawn below Lg = 0.4 m, where the legend no longer lies
     assert min(float(np.min(c.y)) for c in mp.curves) < 0.4
+
+
+def test_legend_promises_no_subcritical_stretch_the_figure_does_not_draw():
+    """thota-7dof's loop is subcritical only inside the unstable region (no red stretch is
+    drawn there): its legend said "partly subcritical"."""
+    from types import SimpleNamespace
+
+    from shimmylab.plots.studies import _criticality_words
+
+    sub = np.array([False, True, True, False])
+    inside = np.array([False, True, True, True])
+    assert _criticality_words(SimpleNamespace(subcritical=sub, others_unstable=inside)) == \
+        "supercritical on the boundary; subcritical only inside the unstable region"
+    assert _criticality_words(SimpleNamespace(subcritical=sub, others_unstable=~sub)) == \
+        "partly subcritical"
+    assert _criticality_words(SimpleNamespace(subcritical=~np.ones(4, bool),
+                                              others_unstable=inside)) == "supercritical"

@@ -121,6 +121,20 @@ def _subcritical_pieces(c: Any) -> list[tuple[np.ndarray, np.ndarray]]:
     return [p for p in pieces if len(p[0]) > 1]
 
 
+def _criticality_words(c: Any) -> str:
+    """A curve's onset in a legend: subcritical where drawn so (on the stability boundary),
+    or only inside the unstable region, where no stretch is drawn (the legend must not
+    promise a subcritical part the figure does not show)."""
+    sub = np.asarray(c.subcritical, bool)
+    inside = getattr(c, "others_unstable", None)
+    inside = np.zeros_like(sub) if inside is None else np.asarray(inside, bool)
+    if (sub & ~inside).any():
+        return "partly subcritical"
+    if sub.any():
+        return "supercritical on the boundary; subcritical only inside the unstable region"
+    return "supercritical"
+
+
 def draw_criticality(a: Any, curves: Any, points: Any = ()) -> None:
     """Over drawn curves: their subcritical parts, and the codimension-two points, labelled.
 
@@ -523,8 +537,7 @@ def hopf_curves_figure(result: Any, *, ax: Any = None, title: str = "") -> Figur
     fig, (a,) = panels(ax, 1, figsize=(7.5, 5.5))
     for i, c in enumerate(result.curves):
         colour = BOUNDARY_COLOURS[i % len(BOUNDARY_COLOURS)]
-        crit = "" if c.l1 is None else (", partly subcritical" if c.subcritical.any()
-                                        else ", supercritical")
+        crit = "" if c.l1 is None else ", " + _criticality_words(c)
         a.plot(c.x, c.y, "-" if c.kind == "hopf" else "--", color=colour, lw=1.6,
                label=f"curve {i}: {curve_name(c)} ({c.kind}{crit})")
         label_modes(a, c)
