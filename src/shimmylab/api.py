@@ -38,6 +38,7 @@ from shimmylab.linear.stability import (
 )
 from shimmylab.models import Gear as _GearData
 from shimmylab.models import load_source
+from shimmylab.models.parameters import batch_arrays
 from shimmylab.results import DatasetResult, jsonable
 from shimmylab.studies.boundary import BoundaryCurve, CodimTwoPoint, HopfCurves, hopf_curves
 from shimmylab.studies.maps import stability_map
@@ -277,13 +278,7 @@ class Gear(_GearData):
             ``values``: a value that is not numbers, or arrays of different shapes
             (naming the parameters and their shapes); a value out of its bounds.
         """
-        arrays = {}
-        for k, v in values.items():
-            try:
-                arrays[k] = np.asarray(v, dtype=float)
-            except (TypeError, ValueError):
-                raise InputError(f"values: {k} must be a number or an array of numbers of "
-                                 f"one shape (got {v!r:.60})") from None
+        arrays, _ = batch_arrays(values, where="values")   # the rule of every batch route
         if any(a.ndim > 0 for a in arrays.values()):
             from shimmylab.linear.batch import critical_speeds_table
 

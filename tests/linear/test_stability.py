@@ -472,6 +472,56 @@ def test_batch_of_mismatched_arrays_names_the_parameters_and_shapes():
     assert "arg " not in str(exc.value)
 
 
+
+@pytest.mark.parametrize("changed, message", [
+    ({"Csh": np.array([60.0, 90.0]), "Lg": np.array([0.5, 0.6, 0.7])},
+     "values: Csh has shape (2,), Lg has shape (3,): the arrays must have one shape (or be "
+     "scalars)"),
+    # numpy would broadcast these to (2, 3); a batch is elementwise, never an outer product
+    ({"Csh": np.array([[60.0], [90.0]]), "Lg": np.array([[0.5, 0.6, 0.7]])},
+     "values: Csh has shape (2, 1), Lg has shape (1, 3): the arrays must have one shape (or be "
+     "scalars)"),
+    ({"Csh": [[60.0, 90.0], [70.0]]}, "values: Csh must be a number or an array of numbers of "
+     "one shape (got [[60.0, 90.0], [70.0]])"),
+    ({"Csh": "abc"}, "values: Csh must be a number or an array of numbers of one shape (got "
+     "'abc')"),
+    ({"Csh": "80"}, "values: Csh must be a number or an array of numbers of one shape (got "
+     "'80')"),
+])
+def test_the_table_and_the_validator_refuse_a_batch_alike(changed, message):
+    """critical_speeds_table (linear.batch), gear.critical and ParameterSet.validate_batch
+    (the route of sweeps and studies) apply one rule with one message."""
+    import shimmylab as sl
+    from shimmylab.linear.batch import critical_speeds_table
+
+    gear = sl.load()
+    full = {**changed, **{k: v for k, v in gear.values().items() if k not in changed}}
+    routes = (lambda: critical_speeds_table(gear, changed), lambda: gear.critical(**changed),
+              lambda: Xiao2025.Parameters.validate_batch(full, where="values"))
+    for route in routes:
+        with pytest.raises(InputError) as exc:
+            route()
+        assert str(exc.value) == message
+
+
+def test_the_table_and_the_validator_accept_a_batch_alike():
+    """Arrays of one shape with scalars broadcast: both routes give the same values, and the
+    table's rows are the elements (checked against single-gear critical speeds)."""
+    import shimmylab as sl
+    from shimmylab.linear.batch import critical_speeds_table
+
+    gear = sl.load()
+    changed = {"Csh": np.array([[60.0], [90.0]]), "Lg": 0.55}
+    full = {**changed, **{k: v for k, v in gear.values().items() if k not in changed}}
+    checked = Xiao2025.Parameters.validate_batch(full, where="values")
+    table = critical_speeds_table(gear, changed)
+    assert table.shape == (2, 1) and checked["Lg"].shape == (2, 1)
+    assert np.array_equal(table.dataset["Csh"].values, checked["Csh"].ravel())
+    assert np.array_equal(table.dataset["Lg"].values, checked["Lg"].ravel())
+    single = [critical_speeds(gear.replace(Csh=c, Lg=0.55)).critical_speed_m_s
+              for c in (60.0, 90.0)]
+    assert np.allclose(table.critical_speed_m_s.ravel(), single, rtol=1e-9, equal_nan=True)
+
 def test_batch_keeps_the_input_shape():
     import shimmylab as sl
 

@@ -113,3 +113,26 @@ def test_with_values_validates(table1):
     assert table1.with_values(Csh=10.0).values()["Csh"] == 10.0
     with pytest.raises(InputError):
         table1.with_values(m=-1.0)
+
+
+def test_batch_arrays_one_shape_scalars_broadcast():
+    """The one rule of the batch routes (ParameterSet.validate_batch, linear.batch)."""
+    import numpy as np
+    import pandas as pd
+
+    from shimmylab.models.parameters import batch_arrays
+
+    arrays, shape = batch_arrays({"a": pd.Series([1, 2, 3]), "b": 4, "c": np.zeros(3)},
+                                 where="values")
+    assert shape == (3,) and arrays["b"].shape == () and arrays["a"].dtype == float
+    assert list(arrays["a"]) == [1.0, 2.0, 3.0] and float(arrays["b"]) == 4.0
+    assert batch_arrays({"a": 1.5}, where="values")[1] == ()
+    for bad in (True, [1 + 2j, 3], b"1", ["1", "2"], None, {"x": 1}):
+        with pytest.raises(InputError, match=r"^values: a must be a number or an array of "
+                                             r"numbers of one shape \(got "):
+            batch_arrays({"a": bad}, where="values")
+    # one parameter named per shape, in the order given
+    with pytest.raises(InputError) as exc:
+        batch_arrays({"a": np.ones(2), "b": np.ones(2), "c": np.ones((1, 2))}, where="design")
+    assert str(exc.value) == ("design: a has shape (2,), c has shape (1, 2): the arrays must "
+                              "have one shape (or be scalars)")

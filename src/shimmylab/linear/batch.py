@@ -16,9 +16,9 @@ import numpy as np
 import xarray as xr
 
 from shimmylab._io import base_attrs
-from shimmylab.errors import InputError
 from shimmylab.linear.stability import CriticalBatch, critical_speeds_batch, speed_range
 from shimmylab.models import Gear
+from shimmylab.models.parameters import batch_arrays
 from shimmylab.results import DatasetResult
 
 __all__ = ["CriticalTable", "critical_speeds_table", "table_shape"]
@@ -69,6 +69,10 @@ def table_shape(values: Mapping[str, Any], *, where: str = "values"
                 ) -> tuple[dict[str, np.ndarray], tuple[int, ...]]:
     """The arrays of a table of configurations and their one shape.
 
+    The rule and messages of every batch route
+    (:func:`shimmylab.models.parameters.batch_arrays`): arrays of one shape,
+    scalars broadcast.
+
     Parameters
     ----------
     values : mapping of str -> float or array_like
@@ -86,20 +90,10 @@ def table_shape(values: Mapping[str, Any], *, where: str = "values"
     ------
     InputError
         A value that is not numbers, or arrays of different shapes (naming
-        each parameter and its shape).
+        the parameters and their shapes).
     """
-    arrays = {}
-    for name, v in dict(values).items():
-        try:
-            arrays[str(name)] = np.asarray(v, dtype=float)
-        except (TypeError, ValueError):
-            raise InputError(f"{where}: {name} must be a number or an array of numbers of one "
-                             f"shape (got {v!r:.60})") from None
-    shapes = {k: a.shape for k, a in arrays.items() if a.ndim}
-    if len(set(shapes.values())) > 1:
-        listed = ", ".join(f"{k} has shape {shape}" for k, shape in shapes.items())
-        raise InputError(f"{where}: {listed}: the arrays must have one shape (or be scalars)")
-    return arrays, next(iter(shapes.values()), (1,))
+    arrays, shape = batch_arrays(dict(values), where=where)
+    return arrays, shape or (1,)
 
 
 def critical_speeds_table(gear: Gear, values: Mapping[str, Any], *,
@@ -144,7 +138,7 @@ def critical_speeds_table(gear: Gear, values: Mapping[str, Any], *,
     """
     vmin, vmax = speed_range(gear, vmin, vmax)
     arrays, shape = table_shape(values)  # refused by name, before any rule or engine sees it
-    table = {k: a.ravel() for k, a in arrays.items()}
+    table = {k: a.ravel() if a.ndim else a for k, a in arrays.items()}  # scalars broadcast
     # the model's rules apply (the seed model's strut coefficients follow Lg and d)
     params = gear.model.Parameters.validate_batch(gear.dependent(table), where="values")
     size = next(iter(params.values())).size

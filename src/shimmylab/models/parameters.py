@@ -8,6 +8,7 @@ fields come from :func:`param` (unit, meaning, bounds). All values are SI
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping
 from typing import Any, ClassVar, cast
 
@@ -16,7 +17,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from shimmylab.errors import InputError, suggest
 
-__all__ = ["ParameterSet", "param", "parse_assignment", "parse_number", "validate_parameters"]
+__all__ = ["ParameterSet", "batch_arrays", "param", "parse_assignment", "parse_number",
+           "validate_parameters"]
 
 
 def param(unit: str, description: str, default: Any = ..., *, used: bool = True,
@@ -46,6 +48,68 @@ def param(unit: str, description: str, default: Any = ..., *, used: bool = True,
         extra["typical"] = float(typical)
     return Field(default, description=description, json_schema_extra=extra, **constraints)
 
+
+
+def batch_arrays(values: Mapping[str, Any], *, where: str
+                 ) -> tuple[dict[str, np.ndarray], tuple[int, ...]]:
+    """Convert the values of a batch of parameter sets to float arrays and check their shape.
+
+    The one rule of every batch route (:meth:`ParameterSet.validate_batch`,
+    :func:`shimmylab.linear.batch.critical_speeds_table`): each value is a
+    number or an array of numbers; every array has one shape, and scalars
+    broadcast to it. Arrays of different shapes are refused even where numpy
+    would broadcast them (``(2, 1)`` with ``(1, 3)``): row ``i`` of a batch is
+    element ``i`` of each array, never an outer product.
+
+    Parameters
+    ----------
+    values : mapping of str -> float or array_like
+        Parameter name -> a number or an array of numbers (real; not strings,
+        booleans or complex numbers).
+    where : str
+        Named at the start of error messages (the source, or the caller's argument).
+
+    Returns
+    -------
+    (dict of str -> ndarray, tuple of int)
+        The values as float arrays (scalars stay 0-d), and the shape of every
+        non-scalar one (``()`` when all are scalars).
+
+    Raises
+    ------
+    InputError
+        A value that is not numbers (naming the parameter and the value), or
+        arrays of different shapes (naming one parameter of each shape and the shape).
+
+    Examples
+    --------
+    >>> arrays, shape = batch_arrays({"Csh": [50.0, 100.0], "Lg": 0.6}, where="values")
+    >>> shape, arrays["Lg"].shape
+    ((2,), ())
+    >>> batch_arrays({"Csh": [[1.0], [2.0]], "Lg": [[0.5, 0.6, 0.7]]}, where="values")
+    Traceback (most recent call last):
+    ...
+    shimmylab.errors.InputError: values: Csh has shape (2, 1), Lg has shape (1, 3): the arrays ...
+    """
+    arrays: dict[str, np.ndarray] = {}
+    for name, v in values.items():
+        try:
+            raw = np.asarray(v)
+            if raw.dtype.kind not in "iufO" or (raw.dtype.kind == "O" and not all(
+                    isinstance(x, numbers.Real) and not isinstance(x, bool) for x in raw.flat)):
+                raise TypeError                # strings, booleans, complex numbers, None, ...
+            arrays[str(name)] = np.asarray(raw, dtype=float)
+        except (TypeError, ValueError):        # ValueError: ragged lists, "abc"
+            raise InputError(f"{where}: {name} must be a number or an array of numbers of one "
+                             f"shape (got {v!r:.60})") from None
+    first: dict[tuple[int, ...], str] = {}     # one parameter named per shape
+    for name, a in arrays.items():
+        if a.ndim:
+            first.setdefault(a.shape, name)
+    if len(first) > 1:
+        listed = ", ".join(f"{name} has shape {shape}" for shape, name in first.items())
+        raise InputError(f"{where}: {listed}: the arrays must have one shape (or be scalars)")
+    return arrays, next(iter(first), ())
 
 class ParameterSet(BaseModel):
     """Base class of every model's parameter set: named, SI, validated, frozen.
@@ -143,8 +207,8 @@ class ParameterSet(BaseModel):
         """Check arrays of values (a batch of parameter sets) without building each set.
 
         Every array must be finite and respect its field's bounds; the
-        cross-field :attr:`constraints` are evaluated elementwise. Arrays are
-        broadcast to one shape.
+        cross-field :attr:`constraints` are evaluated elementwise. The arrays
+        must have one shape, scalars broadcast to it (:func:`batch_arrays`).
 
         Parameters
         ----------
@@ -156,12 +220,15 @@ class ParameterSet(BaseModel):
         Returns
         -------
         dict of str -> ndarray
-            The values as float arrays of one broadcast shape.
+            The values as float arrays of one shape (scalars broadcast to it).
 
         Raises
         ------
         InputError
-            Naming the parameter, the first offending index and the bound.
+            An unknown or missing parameter; a value that is not numbers, or
+            arrays of different shapes (as :func:`batch_arrays`); a value out
+            of its bounds or a broken cross-field rule, naming the parameter,
+            the first offending index and the bound.
         """
         known = cls.names()
         for name in values:
@@ -170,23 +237,8 @@ class ParameterSet(BaseModel):
         for name in cls.required_names():
             if name not in values:
                 raise InputError(f"{where}: missing required parameter '{name}'")
-        given = {}
-        for name, v in values.items():
-            try:
-                given[name] = np.asarray(v, dtype=float)
-            except (TypeError, ValueError):
-                raise InputError(f"{where}: parameter '{name}' must be a number or an array "
-                                 f"of numbers (got {v!r:.60})") from None
-        try:
-            arrays = dict(zip(given, np.broadcast_arrays(*given.values()), strict=True))
-        except ValueError:  # name the parameters and shapes, not numpy's argument numbers
-            first: dict[tuple[int, ...], str] = {}
-            for name, a in given.items():
-                if a.ndim:
-                    first.setdefault(a.shape, name)
-            listed = ", ".join(f"{name} has shape {shape}" for shape, name in first.items())
-            raise InputError(f"{where}: {listed}: the arrays must have one shape (or be "
-                             "scalars)") from None
+        given, _ = batch_arrays(values, where=where)   # one shape, scalars broadcast
+        arrays = dict(zip(given, np.broadcast_arrays(*given.values()), strict=True))
         for name, a in arrays.items():
             bad = ~np.isfinite(a)
             for meta in cls.model_fields[name].metadata:
