@@ -120,6 +120,32 @@ def test_convex_damping_is_extrapolated_with_the_trend_of_the_highest_speeds():
                                ).method == "fit"
 
 
+
+def test_highest_speeds_estimate_and_spread_come_from_one_fit_with_unequal_repeats():
+    """Two runs at 120 m/s and four at 140 m/s: the estimate is the zero of the least-squares
+    line of those six runs and its 1-sigma comes from that line's covariance (recomputed here
+    from the normal equations and the implicit-function theorem, not with the library)."""
+    v = np.array([40.0, 80.0, 120.0, 120.0, 140.0, 140.0, 140.0, 140.0])
+    clean = 0.001 * (150.0 - v) + 3e-5 * (150.0 - v) ** 2
+    z = clean + np.array([0.0, 0.0, 8e-4, -2e-4, 6e-4, -1e-4, 3e-4, -9e-4])
+    r = extrapolate_damping(v, z)
+    assert r.method == "highest speeds" and "repeated runs" in r.note
+    x, y = v[2:], z[2:]
+    design = np.column_stack([x, np.ones_like(x)])
+    gram = design.T @ design
+    coef = np.linalg.solve(gram, design.T @ y)                 # [slope, intercept]
+    resid = y - design @ coef
+    cov = np.linalg.inv(gram) * (resid @ resid) / (x.size - 2)
+    zero = -coef[1] / coef[0]
+    grad = np.array([-zero / coef[0], -1.0 / coef[0]])         # d zero / d (slope, intercept)
+    assert r.critical_speed_m_s == pytest.approx(zero, rel=1e-12)
+    assert r.std_m_s == pytest.approx(np.sqrt(grad @ cov @ grad), rel=1e-9)
+    assert np.allclose(r.trend_coefficients, coef, rtol=1e-12, atol=0)
+    # the line of the runs passes through the two mean dampings (two distinct speeds)
+    m120, m140 = z[2:4].mean(), z[4:].mean()
+    assert r.critical_speed_m_s == pytest.approx(140.0 + m140 * 20.0 / (m120 - m140), rel=1e-12)
+    assert np.isfinite(r.std_m_s) and r.std_m_s > 0
+
 def test_damping_changing_sign_is_interpolated_and_none_is_explained():
     v = [60.0, 80.0, 100.0, 120.0]
     r = extrapolate_damping(v, [0.05, 0.03, 0.01, -0.02])

@@ -261,9 +261,10 @@ class DampingExtrapolation:
         One line on the estimate: what it rests on, its bound, or why there is none.
     trend_coefficients : tuple of float
         The polynomial whose zero is the estimate (highest power first; the
-        fit of all runs with ``"fit"``, the line through the two highest
-        speeds with ``"highest speeds"`` and between the two bracketing speeds
-        with ``"interpolated"``); empty with ``"none"``.
+        fit of all runs with ``"fit"``, the least-squares line of the runs at
+        the two highest speeds with ``"highest speeds"``, whose covariance
+        also gives :attr:`std_m_s`, and the line between the two bracketing
+        speeds with ``"interpolated"``); empty with ``"none"``.
     fit_zero_m_s : float
         First zero of the fit of all runs at or above the lowest tested speed
         [m/s] (NaN when none); equals the estimate with ``"fit"``.
@@ -330,8 +331,11 @@ def extrapolate_damping(speeds: Sequence[float], damping: Sequence[float], *,
        the measured damping is still positive, the fit is a poor model there
        (the damping falls convexly, levelling off). The trend of the two
        highest tested speeds is extrapolated instead: the zero of the line
-       through them (``"highest speeds"``). It has no statistical uncertainty
-       unless runs are repeated there; when the three highest speeds fall
+       through them (``"highest speeds"``): the least-squares line of every run at
+       those two speeds (it passes through their two mean dampings), whose zero is
+       the estimate and whose covariance gives its 1-sigma uncertainty (one fit,
+       ``trend_coefficients``; no uncertainty with a single run at each of the two
+       speeds, a line through two points); when the three highest speeds fall
        convexly it is a lower bound, as long as the damping keeps falling
        convexly (a convex curve lies above its secant beyond it), and the
        test gives no upper bound.
@@ -412,17 +416,19 @@ def extrapolate_damping(speeds: Sequence[float], damping: Sequence[float], *,
            f"({mean[-1]:.4g} at {top:g} m/s): the damping does not fall as the fit assumes")
     a = distinct[-2]
     last2 = (v == a) | (v == top)
-    slope = (mean[-1] - mean[-2]) / (top - a)
-    line = np.array([slope, mean[-1] - slope * top])
-    if not slope < 0:
+    # one fit gives the estimate and its spread: the least-squares line of the runs at the
+    # two highest speeds (a residual degree of freedom, so a covariance, with >= 3 runs)
+    if np.count_nonzero(last2) >= 3:
+        line, line_cov = np.polyfit(v[last2], z[last2], 1, cov=True)
+    else:
+        line, line_cov = np.polyfit(v[last2], z[last2], 1), None
+    slope = float(line[0])
+    if not mean[-1] < mean[-2]:     # decided on the data, not on a rounded slope
         return result(nan, nan, "none", f"{why}, and it does not fall between the two highest "
                       f"speeds ({mean[-2]:.4g} at {a:g}, {mean[-1]:.4g} at {top:g} m/s)",
                       fit_zero=fit_zero)
-    vc = float(top - mean[-1] / slope)
-    std = nan
-    if np.count_nonzero(last2) >= 3:     # repeated runs there: a residual degree of freedom
-        rep, rep_cov = np.polyfit(v[last2], z[last2], 1, cov=True)
-        std = _zero_std(rep, rep_cov, vc)
+    vc = float(-line[1] / slope)
+    std = nan if line_cov is None else _zero_std(line, line_cov, vc)
     lower = distinct.size >= 3 and bool(
         (mean[-2] - mean[-3]) / (a - distinct[-3]) < slope)   # slopes flatten: convex
     bound = ("a lower bound while the damping keeps falling as convexly as at the three "
