@@ -340,3 +340,22 @@ def test_show_lists_values_moved_by_the_strut_rule_apart(capsys):
         shown = json.loads(out)
         assert shown["moved_by_rules"] == {} and len(shown["given"]) == len(base.values())
         assert shown["rules"] == load_source(sets=sets, options=options).rules()
+
+
+@pytest.mark.parametrize(("name", "value"), [("Ks", "1e200"), ("m", "1e-320")])
+def test_check_reports_values_beyond_double_precision_as_critical_refuses_them(
+        capsys, tmp_path, name, value):
+    """A file every value of which is valid on its own, but which critical refuses."""
+    _, text, _ = cli(capsys, "params", "template", "xiao2025")
+    path = tmp_path / "g.toml"
+    path.write_text(re.sub(rf"^{name} = \S+", f"{name} = {value}", text, flags=re.M))
+    assert tomllib.loads(path.read_text())["parameters"][name] == float(value)
+    code, out, err = cli(capsys, "critical", str(path))
+    assert code == 2 and out == "" and "double precision" in err
+    refusal = err.removeprefix(f"error: {path}: ")
+    assert refusal != err and err.count("\n") == 1
+    code, out, err = cli(capsys, "params", "check", str(path))
+    assert code == 2 and out == ""
+    # one problem, on the line of the parameter it names, with critical's own words
+    assert err == f"error: {path}:{_line(path.read_text(), f'{name} = ')}: {refusal}"
+    assert f"{name} = {float(value):g}: " in err

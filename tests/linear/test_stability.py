@@ -547,3 +547,100 @@ def test_batch_keeps_the_input_shape():
     np.testing.assert_array_equal(table.dataset.Csh.values, csh.ravel())
     # a 1-D table keeps its length
     assert gear.critical(Csh=np.array([50.0, 100.0])).critical_speed_m_s.shape == (2,)
+
+
+# -- result conversions: the same numbers as to_dict -----------------------------------------
+_CROSSING_COLUMNS = ["speed_m_s", "frequency_hz", "direction", "kind", "slope_1_m",
+                     "unstable_after", "criticality", "lyapunov_coefficient", "mode"]
+
+
+def _missing(x) -> bool:
+    return x is None or (isinstance(x, float) and np.isnan(x))
+
+
+@pytest.mark.parametrize("nonlinear", [True, False])
+def test_critical_result_frame_and_dataset_hold_the_numbers_of_to_dict(table1, nonlinear):
+    import json
+
+    result = critical_speeds(table1, vmin=0, vmax=200, nonlinear=nonlinear)
+    d = result.to_dict()
+    frame = result.to_pandas()
+    assert list(frame.columns) == _CROSSING_COLUMNS
+    assert list(frame.index) == [1, 2] and frame.index.name == "crossing"
+    assert len(frame) == len(d["crossings"]) == 2
+    for (_, row), want in zip(frame.iterrows(), d["crossings"], strict=True):
+        for col in _CROSSING_COLUMNS:
+            if _missing(want[col]):
+                assert _missing(row[col]), col
+            else:
+                assert row[col] == want[col], col
+    assert frame["speed_m_s"].min() == d["critical_speed_m_s"]
+    assert frame["lyapunov_coefficient"].isna().all() is not nonlinear
+    assert frame.attrs == {k: v for k, v in d.items() if k != "crossings"}
+    ds = result.to_xarray()
+    assert ds.to_dataframe().equals(frame)
+    assert {n: ds[n].attrs.get("units") for n in ("speed_m_s", "frequency_hz", "slope_1_m")} \
+        == {"speed_m_s": "m/s", "frequency_hz": "Hz", "slope_1_m": "1/m"}
+    assert (ds.attrs["vmin_m_s"], ds.attrs["vmax_m_s"]) == tuple(d["speed_range_m_s"])
+    assert ds.attrs["critical_speed_m_s"] == d["critical_speed_m_s"]
+    assert json.loads(result.to_json()) == d
+
+
+def test_critical_result_without_crossings_is_an_empty_frame(table1):
+    result = critical_speeds(table1, vmin=0, vmax=50)
+    assert result.to_dict()["crossings"] == []
+    frame = result.to_pandas()
+    assert frame.empty and list(frame.columns) == _CROSSING_COLUMNS
+    assert frame["speed_m_s"].dtype == float
+    ds = result.to_xarray()
+    assert ds.sizes["crossing"] == 0 and np.isnan(ds.attrs["critical_speed_m_s"])
+
+
+def test_eigen_result_frame_dataset_and_json_hold_the_numbers_of_to_dict(table1):
+    import json
+
+    result = eigenvalues(table1, 60.0)
+    d = result.to_dict()
+    frame = result.to_pandas()
+    assert list(frame.columns) == ["real_1_s", "imag_rad_s", "frequency_hz", "damping_ratio",
+                                   "label", "dominant"]
+    assert list(frame.index) == [1, 2, 3] and frame.index.name == "mode"
+    for (_, row), want in zip(frame.iterrows(), d["modes"], strict=True):
+        for col in frame.columns:
+            assert row[col] == want[col], col
+    # the frame's own columns agree with each other: f = Im / (2 pi), zeta = -Re / |lambda|
+    assert frame["frequency_hz"].to_numpy() == pytest.approx(
+        np.abs(frame["imag_rad_s"].to_numpy()) / (2 * np.pi), rel=1e-15)
+    assert frame["damping_ratio"].to_numpy() == pytest.approx(
+        -frame["real_1_s"] / np.hypot(frame["real_1_s"], frame["imag_rad_s"]), rel=1e-12)
+    assert frame.attrs == {k: v for k, v in d.items() if k != "modes"}
+    ds = result.to_xarray()
+    assert ds.to_dataframe().equals(frame)
+    assert ds["real_1_s"].attrs["units"] == "1/s" and ds["imag_rad_s"].attrs["units"] == "rad/s"
+    assert ds.attrs["speed_m_s"] == 60.0 and ds.attrs["verdict"] == d["verdict"]
+    text = result.to_json()
+    assert json.loads(text) == d and json.loads(result.to_json(indent=None)) == d
+    assert "\n" not in result.to_json(indent=None)
+
+
+@pytest.mark.parametrize(("name", "value"), [("Ks", 1e200), ("m", 1e-320)])
+def test_check_precision_refuses_as_critical_does(table1, name, value):
+    from shimmylab.linear.stability import check_precision
+
+    gear = table1.with_values(**{name: value})
+    with pytest.raises(InputError) as critical:
+        critical_speeds(gear)
+    with pytest.raises(InputError) as checked:
+        check_precision(gear)
+    assert str(checked.value) == str(critical.value)
+    assert "double precision" in str(checked.value)
+    assert f": {name} = {value:g}: " in str(checked.value)
+
+
+def test_check_precision_passes_a_good_gear_and_returns_its_linearisation(table1):
+    from shimmylab.linear.stability import check_precision, linearise
+
+    poly = check_precision(table1)
+    a = linearise(table1)
+    assert poly.coefficients.keys() == a.coefficients.keys()
+    assert all(np.array_equal(poly.coefficients[k], a.coefficients[k]) for k in a.coefficients)

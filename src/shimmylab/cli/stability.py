@@ -245,12 +245,24 @@ def params_check(file: Annotated[str, typer.Argument(
     """Every problem of a gear file at once, each with its line; exit 2 if any.
 
     Unknown keys, options and parameters, values that are not numbers or
-    are out of range, every missing required parameter, and then the rules
-    between values (one 'error: FILE:LINE: ...' line per problem).
+    are out of range, every missing required parameter, then the rules
+    between values, and last values beyond double precision, which critical
+    and analyze refuse (one 'error: FILE:LINE: ...' line per problem).
     """
-    from shimmylab.models.templates import check_gear_file
+    from pathlib import Path
+
+    from shimmylab.linear.stability import check_precision, suspect_parameter
+    from shimmylab.models.templates import GearProblem, _key_lines, check_gear_file
 
     problems, gear = check_gear_file(file)
+    if gear is not None:
+        try:  # the refusal of `critical FILE` (its default speed range), on the suspect's line
+            check_precision(gear)
+        except InputError as exc:
+            path = Path(file)
+            keys, tables = _key_lines(path.read_text("utf-8") if path.is_file() else "")
+            line = keys.get(("parameters", suspect_parameter(gear)[0]), tables.get("parameters"))
+            problems = [GearProblem(line, str(exc).removeprefix(f"{gear.source}: "))]
     if problems:
         for p in sorted(problems, key=lambda p: (p.line is None, p.line or 0)):
             where = f"{file}:{p.line}" if p.line is not None else file

@@ -62,6 +62,7 @@ __all__ = [
     "speed_range",
     "balance",
     "linearise",
+    "check_precision",
     "UnresolvedError",
     "MAX_SPEED",
     "MAX_ENTRY",
@@ -223,6 +224,66 @@ class CriticalSpeedResult:
         """One JSON object."""
         return json.dumps(self.to_dict(), indent=2)
 
+    #: units of the :meth:`to_pandas` columns ("" for text); the names carry them too
+    _UNITS = {"speed_m_s": "m/s", "frequency_hz": "Hz", "direction": "", "kind": "",
+              "slope_1_m": "1/m", "unstable_after": "1", "criticality": "",
+              "lyapunov_coefficient": "state-scaled", "mode": ""}
+
+    def to_pandas(self) -> Any:
+        """The crossings as a :class:`pandas.DataFrame`, one row per crossing.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Index ``crossing`` (1, 2, ... in speed order); one column per
+            :class:`Crossing` field, named as in :meth:`to_dict` with the unit
+            in the name: ``speed_m_s`` [m/s], ``frequency_hz`` [Hz],
+            ``direction``, ``kind``, ``slope_1_m`` [1/m], ``unstable_after``,
+            ``criticality`` (None where there is none), ``lyapunov_coefficient``
+            (state-scaled, NaN where there is none), ``mode``. The other fields
+            (model, source, speed range, critical speed, ...) are in ``attrs``
+            as in :meth:`to_dict`. No crossing: an empty frame with these columns.
+        """
+        import pandas as pd
+
+        names = list(self._UNITS)
+        frame = pd.DataFrame([[getattr(c, n) for n in names] for c in self.crossings],
+                             columns=names,
+                             index=pd.RangeIndex(1, len(self.crossings) + 1, name="crossing"))
+        frame = frame.astype({"speed_m_s": float, "frequency_hz": float, "slope_1_m": float,
+                              "unstable_after": int, "lyapunov_coefficient": float})
+        frame.attrs = {k: v for k, v in self.to_dict().items() if k != "crossings"}
+        return frame
+
+    def to_xarray(self) -> Any:
+        """The crossings as an :class:`xarray.Dataset` over dimension ``crossing``.
+
+        Returns
+        -------
+        xarray.Dataset
+            The variables of :meth:`to_pandas` (``to_dataframe()`` gives it
+            back), each with its ``units`` attribute; the scalar fields as
+            attributes (``vmin_m_s``, ``vmax_m_s``, ``critical_speed_m_s`` and
+            ``critical_frequency_hz`` NaN if there is no critical speed,
+            ``stable_at_vmin`` 0 or 1, ``model``, ``source``, ``method``, ``note``).
+        """
+        import xarray as xr
+
+        ds = xr.Dataset.from_dataframe(self.to_pandas())
+        for name, unit in self._UNITS.items():
+            if unit:
+                ds[name].attrs["units"] = unit
+        nan = float("nan")
+        ds.attrs = {"model": self.model, "source": self.source, "method": self.method,
+                    "note": self.note, "vmin_m_s": self.speed_range_m_s[0],
+                    "vmax_m_s": self.speed_range_m_s[1],
+                    "stable_at_vmin": int(self.stable_at_vmin),
+                    "critical_speed_m_s": nan if self.critical_speed_m_s is None
+                    else self.critical_speed_m_s,
+                    "critical_frequency_hz": nan if self.critical_frequency_hz is None
+                    else self.critical_frequency_hz}
+        return ds
+
 
 @dataclass(frozen=True)
 class EigenResult:
@@ -292,6 +353,70 @@ class EigenResult:
                                                    self.damping_ratio, strict=True))
             ],
         }
+
+    def to_json(self, indent: int | None = 2) -> str:
+        """:meth:`to_dict` as one JSON object (``shimmylab eig --json`` adds model and source).
+
+        Parameters
+        ----------
+        indent : int, optional
+            Indentation of the JSON text (None: one line).
+        """
+        return json.dumps(self.to_dict(), indent=indent)
+
+    #: units of the :meth:`to_pandas` columns ("" for text); the names carry them too
+    _UNITS = {"real_1_s": "1/s", "imag_rad_s": "rad/s", "frequency_hz": "Hz",
+              "damping_ratio": "1", "label": "", "dominant": ""}
+
+    def to_pandas(self) -> Any:
+        """The modes as a :class:`pandas.DataFrame`, one row per eigenvalue (mode).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Index ``mode`` (1, 2, ... as ``shimmylab eig`` numbers them, least
+            stable first); columns named as the modes of :meth:`to_dict`, the
+            unit in the name: ``real_1_s`` [1/s], ``imag_rad_s`` [rad/s],
+            ``frequency_hz`` [Hz], ``damping_ratio`` [-], and with mode shapes
+            ``label`` and ``dominant`` (the shapes themselves: :attr:`shapes`).
+            ``attrs``: ``speed_m_s``, ``stable``, ``verdict``, ``axis_tol_1_s``,
+            ``equilibrium``.
+        """
+        import pandas as pd
+
+        columns: dict[str, Any] = {"real_1_s": self.eigenvalues.real,
+                                   "imag_rad_s": self.eigenvalues.imag,
+                                   "frequency_hz": self.frequency_hz,
+                                   "damping_ratio": self.damping_ratio}
+        if self.shapes is not None:
+            columns |= {"label": list(self.shapes.labels),
+                        "dominant": list(self.shapes.dominant)}
+        frame = pd.DataFrame(columns, index=pd.RangeIndex(1, len(self.eigenvalues) + 1,
+                                                          name="mode"))
+        frame.attrs = {"speed_m_s": self.speed_m_s, "stable": self.stable,
+                       "verdict": self.verdict, "axis_tol_1_s": self.axis_tol_1_s,
+                       "equilibrium": dict(self.equilibrium)}
+        return frame
+
+    def to_xarray(self) -> Any:
+        """The modes as an :class:`xarray.Dataset` over dimension ``mode``.
+
+        Returns
+        -------
+        xarray.Dataset
+            The variables of :meth:`to_pandas` (``to_dataframe()`` gives it
+            back), each with its ``units`` attribute; attributes ``speed_m_s``,
+            ``axis_tol_1_s``, ``verdict``, ``stable`` (0 or 1).
+        """
+        import xarray as xr
+
+        ds = xr.Dataset.from_dataframe(self.to_pandas())
+        for name, unit in self._UNITS.items():
+            if unit and name in ds:
+                ds[name].attrs["units"] = unit
+        ds.attrs = {"speed_m_s": self.speed_m_s, "axis_tol_1_s": self.axis_tol_1_s,
+                    "verdict": self.verdict, "stable": int(self.stable)}
+        return ds
 
     def _shape(self, i: int) -> dict[str, Any]:
         if self.shapes is None:
@@ -1340,6 +1465,22 @@ def _verify(poly: PolyMatrix, speed, slope, hopf, unstable0, after, vmin: float,
 
 
 # --------------------------------------------------------------------------- engine
+_OVERFLOW_TEXT = (f"the linearisation A(V) is not finite or beyond {MAX_ENTRY:g} (its products "
+                  "overflow): the parameters are beyond double precision: conditioning")
+
+
+def _representable(poly: PolyMatrix, vmax: float) -> np.ndarray:
+    """Per system of the batch: every entry of ``A_k V**k`` up to ``vmax`` finite and below
+    :data:`MAX_ENTRY` (the engine computes with it in double precision)."""
+    finite = np.ones(poly.batch, bool)
+    reach = max(vmax, 1.0)
+    with np.errstate(all="ignore"):
+        for k, a in poly.coefficients.items():
+            big = np.abs(a).max(axis=(-2, -1), initial=0.0) * reach ** max(k, 0)
+            finite &= np.isfinite(a).all(axis=(-2, -1)) & (big < MAX_ENTRY)
+    return finite
+
+
 def critical_speeds_batch(poly: PolyMatrix, *, vmin: float = 0.0, vmax: float = 200.0,
                           method: Method = "bialternate", charpoly: np.ndarray | None = None,
                           refine: bool = True, check: bool = True,
@@ -1387,12 +1528,7 @@ def critical_speeds_batch(poly: PolyMatrix, *, vmin: float = 0.0, vmax: float = 
     _check_method(method)
     check_speed_range(vmin, vmax)
     batch = poly.batch
-    finite = np.ones(batch, bool)
-    reach = max(vmax, 1.0)
-    with np.errstate(all="ignore"):
-        for k, a in poly.coefficients.items():
-            big = np.abs(a).max(axis=(-2, -1), initial=0.0) * reach ** max(k, 0)
-            finite &= np.isfinite(a).all(axis=(-2, -1)) & (big < MAX_ENTRY)
+    finite = _representable(poly, vmax)
     if not finite.all():  # computed on zeros, reported as unresolved
         stand_in = {k: np.zeros((poly.n, poly.n)) for k in poly.coefficients}
         stand_in[min(k for k in poly.coefficients if k >= 0) if any(
@@ -1440,9 +1576,7 @@ def critical_speeds_batch(poly: PolyMatrix, *, vmin: float = 0.0, vmax: float = 
             worse = ~good & np.array(["conditioning" in str(t) for t in gprob], bool)
             problem[retry[worse]] = gprob[worse]
             near[retry[worse]] = _gnear[worse]
-        problem[~finite] = (f"the linearisation A(V) is not finite or beyond {MAX_ENTRY:g} "
-                            "(its products overflow): the parameters are beyond double "
-                            "precision: conditioning")
+        problem[~finite] = _OVERFLOW_TEXT
         near[~finite] = np.nan
     resolved = problem == ""
     if not resolved.all():
@@ -1567,6 +1701,41 @@ def linearise(gear: Gear) -> PolyMatrix:
         name, value = suspect_parameter(gear)
         raise InputError(f"{_where(gear)}: {name} = {value:g}: the linearisation A(V) "
                          "overflows double precision: conditioning")
+    return poly
+
+
+def check_precision(gear: Gear, *, vmin: float | None = None,
+                    vmax: float | None = None) -> PolyMatrix:
+    """The linearisation A(V) if the engine can compute with it up to ``vmax``; else refuse.
+
+    The double-precision checks of :func:`critical_speeds`, without computing
+    any crossing: :func:`linearise`, then the entry bound of
+    :func:`critical_speeds_batch` (every ``|A_k| vmax**k`` finite and below
+    :data:`MAX_ENTRY`), refused with the same message (``Ks = 1e200``,
+    ``m = 1e-320``: the parameters are beyond double precision).
+
+    Parameters
+    ----------
+    gear : Gear
+        The gear.
+    vmin, vmax : float, optional
+        Speed range [m/s]; unset ends come from the model's default range.
+
+    Returns
+    -------
+    PolyMatrix
+        The linearisation.
+
+    Raises
+    ------
+    InputError
+        The range is invalid, or the parameters are beyond double precision.
+    """
+    vmin, vmax = speed_range(gear, vmin, vmax)
+    poly = linearise(gear)
+    if not _representable(poly, vmax).all():
+        raise _unresolved(gear, poly, UnresolvedError([0], [_OVERFLOW_TEXT], [math.nan]),
+                          vmin, vmax, "bialternate")
     return poly
 
 
