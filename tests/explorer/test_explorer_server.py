@@ -99,6 +99,21 @@ def test_a_port_in_use_is_refused(explorer, tmp_path):
     assert "Traceback" not in run.stderr
 
 
+@pytest.mark.parametrize("host, reason", [("999.1.1.1", "Name or service not known"),
+                                          ("192.0.2.1", "Cannot assign requested address")])
+def test_a_host_it_cannot_listen_on_names_host(host, reason, tmp_path):
+    """A host that does not resolve (999.1.1.1) or is no address of this machine (192.0.2.1,
+    TEST-NET-1) is the --host's fault, not the --port's: one error line, and no warning
+    that the explorer listens there."""
+    run = subprocess.run([sys.executable, "-m", "shimmylab", "explore", "--host", host,
+                          "--quit-after", "2"], capture_output=True, text=True, timeout=120,
+                         cwd=tmp_path)
+    assert run.returncode == 2 and run.stdout == ""
+    assert run.stderr.count("\n") == 1, run.stderr
+    assert run.stderr.startswith(f"error: --host: cannot listen on {host} ({reason})")
+    assert "--port" not in run.stderr and "WARNING" not in run.stderr
+
+
 def test_first_answer_is_fast_after_start(explorer):
     """The server compiled everything before it said where it listens: a page is answered now."""
     t = time.perf_counter()

@@ -157,17 +157,78 @@ def test_unstable_gear_under_forcing_still_grows(table1):
 
 
 # ----------------------------------------------------------------- far out, runaway, V = 0
-@pytest.mark.parametrize("x0", [{"theta": 3.0}, {"theta": -np.pi}, {"y": 1e300}])
-def test_start_beyond_the_limits_is_diverged_at_once(table1, x0):
-    """Past the divergence limits (pi/2 rad, 1e3 SI) but a physical start (an angle within
-    pi rad: beyond it see test_angle_offset_beyond_pi_is_refused): diverged at t = 0."""
-    import time
+# the divergence limits, by their definition (an angle, unit rad: a quarter turn; any other
+# state: 1e3 in its SI unit), written out here rather than read from the module
+QUARTER_TURN = np.pi / 2
 
-    t0 = time.perf_counter()
-    r = simulate(table1, speed=50.0, t_end=5.0, x0=x0)
-    assert time.perf_counter() - t0 < 5.0
-    assert r.summary.status == "diverged" and r.summary.diverged_at_s == 0.0
-    assert r.t.tolist() == [0.0]
+
+@pytest.mark.parametrize("given, state, limit", [
+    ({"x0": {"theta": 3.0}}, "theta", "1.571 rad"),
+    ({"x0": {"theta": 2.0}}, "theta", "1.571 rad"),
+    ({"x0": {"theta": 1.6}}, "theta", "1.571 rad"),
+    ({"x0": {"theta": -np.pi}}, "theta", "1.571 rad"),
+    ({"x0": {"theta": 100.0}}, "theta", "1.571 rad"),
+    ({"x0": {"theta": -1e6}}, "theta", "1.571 rad"),
+    ({"impulse": {"theta": 4.0}}, "theta", "1.571 rad"),
+    ({"x0": {"theta": np.nextafter(QUARTER_TURN, 4.0)}}, "theta", "1.571 rad"),
+    ({"x0": {"y": 1e3}}, "y", "1000 m"),
+    ({"x0": {"y": 1e300}}, "y", "1000 m"),
+    ({"impulse": {"theta_dot": 1e200}}, "theta_dot", "1000 rad/s"),
+    ({"impulse": {"theta_dot": -1e3}}, "theta_dot", "1000 rad/s")])
+def test_start_beyond_the_limits_is_refused(table1, monkeypatch, given, state, limit):
+    """A start at or past the divergence limits would stop as diverged at t = 0: no result.
+    It is refused naming the argument, the state and its limit, before any work (neither
+    the equilibrium nor an eigenvalue is computed)."""
+    from shimmylab import InputError
+    from shimmylab.nonlinear import simulation as sim
+
+    def no_work(*_a, **_k):
+        raise AssertionError("work done before the start was checked")
+
+    monkeypatch.setattr(sim, "eigenvalues", no_work)
+    monkeypatch.setattr(table1.model, "equilibrium", no_work)
+    what = next(iter(given))
+    with pytest.raises(InputError, match=f"^{what} {state}: an initial offset of ") as info:
+        simulate(table1, speed=100.0, t_end=1.0, **given)
+    text = str(info.value)
+    assert "\n" not in text and f"divergence limit of {limit}" in text, text
+
+
+def test_start_from_x0_and_impulse_names_both(table1):
+    """x0 and impulse on one state add up: 1 + 1 rad is past the quarter turn."""
+    from shimmylab import InputError
+
+    with pytest.raises(InputError, match=r"^x0, impulse theta: an initial offset \(the sum "
+                                         r"of both\) of 2 rad "):
+        simulate(table1, speed=100.0, t_end=1.0, x0={"theta": 1.0}, impulse={"theta": 1.0})
+    # opposite offsets cancel: a start at the equilibrium, inside the limits
+    r = simulate(table1, speed=100.0, t_end=0.2, x0={"theta": 1.0}, impulse={"theta": -1.0})
+    assert r.summary.status == "no_motion"
+
+
+def test_start_just_inside_the_limits_runs(table1):
+    """Just inside the limits a run starts: 1.5 rad decays at 100 m/s (stable there), and
+    999 m runs away (the lateral rate passes 1e3 m/s) but only after t = 0."""
+    r = simulate(table1, speed=100.0, t_end=0.2, x0={"theta": 1.5})
+    assert r.t.size > 1 and r.summary.diverged_at_s is None
+    assert eigenvalues(table1, 100.0).verdict == "stable" and r.summary.status == "decaying"
+    r = simulate(table1, speed=100.0, t_end=0.2, x0={"y": 999.0})
+    assert r.summary.status == "diverged" and r.summary.diverged_at_s > 0.0
+
+
+@pytest.mark.parametrize("args", [["--x0", "theta=2"], ["--x0", "theta=1.6"],
+                                  ["--x0", "y=1e3"], ["--x0", "y=1e300"],
+                                  ["--impulse", "theta_dot=1e200"]])
+def test_start_beyond_the_limits_cli_writes_nothing(capsys, tmp_path, args):
+    from shimmylab.cli import run
+
+    out = tmp_path / "big.csv"
+    code = run(["simulate", "--speed", "100", *args, "--out", str(out), "--quiet"])
+    stdout, err = capsys.readouterr()
+    assert code == 2 and stdout == "" and err.count("\n") == 1, err
+    state = args[1].split("=")[0]
+    assert err.startswith(f"error: {args[0]} {state}: an initial offset ") and not out.exists()
+    assert "divergence limit" in err and "diverged (stopped" not in err
 
 
 @pytest.mark.parametrize("amplitude", [1e300, 1e20])
@@ -215,33 +276,21 @@ def test_runway_names_the_field_as_written(text, field):
         parse_runway(text)
 
 
-# ------------------------------------------------- initial angles beyond half a turn
-@pytest.mark.parametrize("given", [{"x0": {"theta": 100.0}}, {"x0": {"theta": -1e6}},
-                                   {"impulse": {"theta": 4.0}},
-                                   {"x0": {"theta": 2.0}, "impulse": {"theta": 2.0}}])
-def test_angle_offset_beyond_pi_is_refused(table1, given):
-    from shimmylab import InputError
-    from shimmylab.nonlinear.simulation import MAX_ANGLE_OFFSET
-
-    assert MAX_ANGLE_OFFSET == np.pi
-    what = "x0" if "x0" in given else "impulse"
-    with pytest.raises(InputError, match=f"^{what} theta: .* beyond pi rad") as info:
-        simulate(table1, speed=100.0, t_end=1.0, **given)
-    assert "\n" not in str(info.value)
-
-
-def test_angle_offset_beyond_pi_cli_writes_nothing(capsys, tmp_path):
-    from shimmylab.cli import run
-
-    out = tmp_path / "x.csv"
-    code = run(["simulate", "--speed", "100", "--x0", "theta=100", "--t-end", "1", "--out",
-                str(out), "--quiet"])
-    stdout, err = capsys.readouterr()
-    assert code == 2 and stdout == "" and err.count("\n") == 1, err
-    assert err.startswith("error: --x0 theta: ") and not out.exists()
-
-
 def test_rate_and_displacement_offsets_are_not_bounded_by_pi(table1):
-    """Only angles are bounded: a rate of 4 rad/s or a displacement of 4 m is a start."""
+    """A rate of 4 rad/s or a displacement of 4 m is a start: their limit is 1e3, not the
+    quarter turn of an angle."""
     for x0 in ({"theta_dot": 4.0}, {"y": 4.0}):
         assert simulate(table1, speed=100.0, t_end=0.2, x0=x0).summary is not None
+
+
+def test_rig_impact_beyond_the_limits_names_impact(table1, tmp_path):
+    """The rig's impact is an impulse on the torsion rate: past its limit (1e3 rad/s) it is
+    refused naming impact (not simulate's impulse), before any run, nothing written."""
+    from shimmylab import InputError
+    from shimmylab.testbench.rig import rig_campaign
+
+    out = tmp_path / "rig"
+    with pytest.raises(InputError, match=r"^impact: 1000 is at or beyond the divergence limit "
+                                         r"of theta_dot \(1000 in SI units\)"):
+        rig_campaign(table1, out, speeds=(10.0,), impact=1e3, duration=0.5)
+    assert not out.exists()

@@ -301,6 +301,95 @@ def test_bad_input_refused_and_nothing_written(args, message, tmp_path, monkeypa
     assert list(tmp_path.iterdir()) == []
 
 
+class _Reached(Exception):
+    """The report got past its checks of the arguments (its first stage started)."""
+
+
+def _no_work(*_args, **_kwargs):
+    raise AssertionError("work done before the arguments were checked")
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--points", "1"], "error: --points: at least 3 (got 1)\n"),
+    (["--points", "2"], "error: --points: at least 3 (got 2)\n"),
+    (["--map-speeds", "0"], "error: --map-speeds: at least 3 (got 0)\n"),
+    (["--points", "100000", "--map-speeds", "100000"],
+     "error: --points/--map-speeds: 100000 x 100000 = 10,000,000,000 points per stability map "
+     "exceed the limit of 10,000,000 (MAX_POINTS); use fewer points\n"),
+])
+def test_grid_sizes_refused_before_any_work(args, message, tmp_path, monkeypatch):
+    """--points and --map-speeds are checked first: no stage line, one error line, nothing
+    computed (not even the critical speed) and nothing written."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sl.api.Gear, "critical", _no_work)
+    code, out, err = cli("report", "--out", "r.html", *args)
+    assert (code, out, err) == (2, "", message)
+    assert list(tmp_path.iterdir()) == []
+
+
+def _history_intervals() -> list[tuple[float, float]]:
+    """(speed, default output interval) of the report's time histories, worked out here:
+    0.9 and 1.1 times the critical speed (four digits), and 1/40 of the period of the
+    oscillatory eigenvalue with the largest real part at each speed."""
+    vcr = sl.critical_speeds(load_source("xiao2025-table1")).critical_speed_m_s
+    out = []
+    for factor in (0.9, 1.1):
+        speed = float(f"{factor * vcr:.4g}")
+        lam = sl.eigenvalues(load_source("xiao2025-table1"), speed).eigenvalues
+        osc = lam[lam.imag > 0]
+        f = osc[np.argmax(osc.real)].imag / (2 * np.pi)
+        out.append((speed, float(1.0 / (40 * f))))
+    return out
+
+
+@pytest.mark.parametrize("side", ["short", "long"])
+def test_t_end_the_histories_cannot_use_refused_before_any_stage(side, tmp_path, monkeypatch):
+    """A --t-end shorter than a time history's output interval, or a million intervals and
+    more, was refused only after the studies: now before the first stage (the critical
+    speed, which sets the histories' speeds, is the only work done)."""
+    import shimmylab.report.build as build
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(build, "describe_gear", _no_work)
+    monkeypatch.setattr(build, "run_study", _no_work)
+    runs = _history_intervals()
+    shortest = min(step for _, step in runs)
+    t_end = float(0.999 * shortest if side == "short" else 1.001 * 1_000_000 * shortest)
+    code, out, err = cli("report", "--out", "r.html", "--t-end", repr(t_end))
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert err.startswith(f"error: --t-end: {t_end:g} s does not suit the time history at ")
+    speed, step = next((v, dt) for v, dt in runs if f" at {v:g} m/s " in err)
+    assert f"its output interval is {step:.4g} s" in err, (speed, err)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_t_end_the_histories_can_use_passes_the_checks(tmp_path, monkeypatch):
+    """Just inside both bounds the checks pass: the first stage starts."""
+    import shimmylab.report.build as build
+
+    def reached(*_args, **_kwargs):
+        raise _Reached
+
+    monkeypatch.setattr(build, "describe_gear", reached)
+    runs = _history_intervals()
+    for t_end in (1.001 * max(step for _, step in runs),
+                  0.999 * 1_000_000 * min(step for _, step in runs)):
+        with pytest.raises(_Reached):
+            build.build_report(load_source("xiao2025-table1"), t_end=t_end)
+
+
+def test_library_grid_sizes_name_the_parameters():
+    """build_report names its parameters; a float or a boolean is not a count."""
+    from shimmylab.report import build_report
+
+    gear = load_source("xiao2025-table1")
+    for kwargs, message in [({"points": 2}, "^points: at least 3 \\(got 2\\)$"),
+                            ({"map_speeds": 5.5}, "^map_speeds: at least 3 \\(got 5.5\\)$"),
+                            ({"points": True}, "^points: at least 3 \\(got True\\)$")]:
+        with pytest.raises(sl.InputError, match=message):
+            build_report(gear, **kwargs)
+
+
 # ------------------------------------------------------------------ the gear helpers
 @pytest.mark.parametrize("name", preset_names())
 def test_gear_toml_loads_back_to_the_same_gear(name, tmp_path):

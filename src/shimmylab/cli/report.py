@@ -106,7 +106,12 @@ def explore_cmd(source: SourceArg = None,
     check_number("--quit-after", quit_after, minimum=0.0, what="duration")
     loud = check_host(host)
     gear = _gear(source, set_, tire, option)  # bad input refused before the server starts
-    if loud:
-        print(loud, file=sys.stderr)
-    serve(gear, host=host, port=port, show=show, quit_after=quit_after,
-          announce=lambda text: print(text, flush=True))
+
+    def announce(text: str) -> None:
+        # the warning once the server listens there: a host it cannot listen on is one
+        # error line (naming --host), not a warning about listening followed by the error
+        if loud:
+            print(loud, file=sys.stderr, flush=True)
+        print(text, flush=True)
+
+    serve(gear, host=host, port=port, show=show, quit_after=quit_after, announce=announce)

@@ -19,6 +19,7 @@ What the server does and does not do:
 from __future__ import annotations
 
 import asyncio
+import errno
 import socket
 import sys
 import webbrowser
@@ -87,7 +88,8 @@ def serve(gear: Gear, *, host: str = "127.0.0.1", port: int = 5006, show: bool =
     Raises
     ------
     InputError
-        The address cannot be listened on (in use, not this machine's).
+        The address cannot be listened on: ``host`` when it does not resolve or is
+        not this machine's, ``port`` when it is in use or not allowed.
     """
     from bokeh.application import Application
     from bokeh.application.handlers.function import FunctionHandler
@@ -106,6 +108,12 @@ def serve(gear: Gear, *, host: str = "127.0.0.1", port: int = 5006, show: bool =
     try:
         sockets, actual = bind_sockets(address, port)
     except OSError as exc:
+        # the host is at fault when it does not resolve (getaddrinfo's gaierror) or is no
+        # address of this machine (EADDRNOTAVAIL); the port when it is taken or not allowed
+        if isinstance(exc, socket.gaierror) or exc.errno == errno.EADDRNOTAVAIL:
+            raise InputError(f"host: cannot listen on {address} ({exc.strerror or exc}): no "
+                             "address of this machine; give another --host (127.0.0.1: this "
+                             "machine only)") from None
         raise InputError(f"port: cannot listen on {address}:{port} "
                          f"({exc.strerror or exc}); give another --port (0: any free one)"
                          ) from None

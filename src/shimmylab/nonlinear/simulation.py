@@ -18,7 +18,8 @@ that take one.
 
 A run *diverges* when a state is not finite, an angle (a state in rad)
 exceeds pi/2, or any state exceeds ``blowup`` (1e3 in SI units); it stops
-there, cleanly, with the time recorded.
+there, cleanly, with the time recorded. A start at or beyond these limits is
+refused (``InputError`` naming ``x0`` or ``impulse``): it would be no result.
 """
 
 from __future__ import annotations
@@ -41,7 +42,8 @@ if TYPE_CHECKING:  # imported where used (not needed by the limit-cycle solvers)
     import xarray as xr
 
 __all__ = ["Runway", "SimulationResult", "simulate", "classify", "integrate_ensemble",
-           "primary_state", "parse_runway", "modal_fit", "Mode"]
+           "primary_state", "parse_runway", "modal_fit", "Mode", "default_interval",
+           "output_rows"]
 
 BLOWUP = 1e3
 #: smallest integration step, as a fraction of the run's duration; a run that needs
@@ -393,24 +395,30 @@ def _check_disturbance(x0: Mapping[str, float] | None, impulse: Mapping[str, flo
                      "subnormal range of double precision); give 0 for none")
 
 
-#: largest initial offset of an angle state (unit rad) from its equilibrium: half a turn.
-#: Beyond it the angle names the same orientation as one within it (the kinematics are
-#: periodic in it), and no gear starts a run turned further; bifurcation caps limit-cycle
-#: amplitudes at the same pi rad. Displacements and rates have no such bound in a model
-#: (one beyond the divergence limits starts diverged)
-MAX_ANGLE_OFFSET = math.pi
+def _check_start(gear: Gear, x0: Mapping[str, float] | None,
+                 impulse: Mapping[str, float] | None, offsets: np.ndarray) -> None:
+    """Refuse an initial offset at or beyond the divergence limits (:func:`divergence_limits`).
 
-
-def _check_angles(gear: Gear, x0: Mapping[str, float] | None,
-                  impulse: Mapping[str, float] | None, offsets: np.ndarray) -> None:
-    """Refuse an initial offset of an angle state beyond :data:`MAX_ANGLE_OFFSET`."""
+    Such a start is no result: the run would stop as diverged at t = 0. An angle is
+    bounded at pi/2 rad (which also keeps it within half a turn, where it names a
+    physical orientation), a displacement or rate at :data:`BLOWUP` (SI units). The
+    message names the argument that gave the state (``x0``, ``impulse``, or both when
+    both did: their sum is the offset), the state and its limit.
+    """
+    limits = divergence_limits(gear)
     for k, (name, unit) in enumerate(zip(gear.model.state_names, gear.model.state_units,
                                          strict=True)):
-        if unit == "rad" and abs(offsets[k]) > MAX_ANGLE_OFFSET:
-            what = "x0" if name in (x0 or {}) else "impulse"
-            raise InputError(f"{what} {name}: an initial offset of {offsets[k]:g} rad is beyond "
-                             f"pi rad (MAX_ANGLE_OFFSET, half a turn), no physical initial "
-                             "angle; give at most pi in magnitude")
+        if abs(offsets[k]) < limits[k]:
+            continue
+        given = [what for what, values in (("x0", x0), ("impulse", impulse))
+                 if name in (values or {})]
+        whose = ", ".join(given)
+        total = " (the sum of both)" if len(given) > 1 else ""
+        rule = "pi/2 for an angle" if unit == "rad" else f"BLOWUP, {BLOWUP:g} in SI units"
+        raise InputError(f"{whose} {name}: an initial offset{total} of {offsets[k]:g} {unit} "
+                         f"is at or beyond the divergence limit of {limits[k]:.4g} {unit} "
+                         f"({rule}; divergence_limits), where a run stops as diverged at "
+                         f"once; give less than {limits[k]:.4g} {unit} in magnitude")
 
 
 def _check_runway(runway: Runway, field_: Any, start: np.ndarray, speed: float,
@@ -488,6 +496,67 @@ def _diverged_at_start(gear: Gear, start: np.ndarray, eq: np.ndarray, speed: flo
     return result
 
 
+def default_interval(gear: Gear, speed: float, eigen: Any = None) -> float:
+    """The output interval :func:`simulate` takes by default [s].
+
+    1/40 of the period of the least damped oscillatory mode at ``speed`` (of a
+    10 Hz mode where there is none, or at V = 0).
+
+    Parameters
+    ----------
+    gear : Gear
+    speed : float
+        Forward speed [m/s].
+    eigen : optional
+        The eigenvalues at ``speed`` (:func:`shimmylab.linear.stability.eigenvalues`),
+        if already computed.
+
+    Returns
+    -------
+    float
+        The interval [s].
+    """
+    if eigen is None and speed > 0:
+        eigen = eigenvalues(gear, speed)
+    osc = eigen.frequency_hz[eigen.frequency_hz > 0] if eigen is not None else np.array([])
+    f = float(osc[0]) if osc.size else 10.0
+    return 1.0 / (40 * max(f, 1e-3))
+
+
+def output_rows(t_end: float, dt: float) -> int:
+    """Rows of the output grid of a run of ``t_end`` [s] at interval ``dt`` [s].
+
+    Parameters
+    ----------
+    t_end : float
+        Duration [s].
+    dt : float
+        Output interval [s].
+
+    Returns
+    -------
+    int
+        ``int(t_end / dt) + 1``: the rows from t = 0.
+
+    Raises
+    ------
+    InputError
+        ``dt`` not a positive interval, :data:`MAX_ROWS` rows or more, or a run
+        shorter than one interval (fewer than two rows).
+    """
+    if not math.isfinite(dt) or dt <= 0:
+        raise InputError(f"dt: must be a positive interval in s (got {dt})")
+    ratio = t_end / dt
+    if ratio >= MAX_ROWS:
+        raise InputError(f"t_end/dt: {ratio + 1:.3g} output rows (limit {MAX_ROWS}); "
+                         "shorten the run or raise --dt")
+    rows = int(ratio) + 1
+    if rows < 2:
+        raise InputError(f"t_end: {t_end:g} s is shorter than one output interval "
+                         f"(--dt {dt:g} s)")
+    return rows
+
+
 def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None = None,
              x0: Mapping[str, float] | None = None, impulse: Mapping[str, float] | None = None,
              runway: RunwayInput | None = None, rtol: float = 1e-9, atol: float = 1e-9,
@@ -523,8 +592,9 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
     Raises
     ------
     InputError
-        For bad input, an angle's initial offset beyond :data:`MAX_ANGLE_OFFSET`
-        (``x0``, ``impulse``), a runway given to a model without a runway input, a
+        For bad input, an initial offset at or beyond the divergence limits
+        (``x0``, ``impulse``; :func:`divergence_limits`: pi/2 rad for an angle,
+        :data:`BLOWUP` for any other state), a runway given to a model without a runway input, a
         non-zero disturbance below :data:`MIN_DISTURBANCE`, a
         runway the integrator cannot follow (too short, too steep, or content too
         fast to integrate in reasonable work: the work budget of
@@ -558,7 +628,7 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
                          "cannot disturb it: give x0 or impulse")
     offsets = _state_vector(gear, x0 or {}, "x0") + _state_vector(gear, impulse or {},
                                                                    "impulse")
-    _check_angles(gear, x0, impulse, offsets)
+    _check_start(gear, x0, impulse, offsets)
     eq = model.equilibrium(p, opts, speed=max(speed, 1e-3))[0]
     start = eq + offsets
     if not x0 and not impulse and runway is None:
@@ -566,23 +636,10 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
     # the eigenvalues set the default output interval and a runway run's work budget
     e = eigenvalues(gear, speed) if speed > 0 and (dt is None or runway is not None) else None
     if dt is None:
-        osc = e.frequency_hz[e.frequency_hz > 0] if e is not None else np.array([])
-        f = float(osc[0]) if osc.size else 10.0
-        dt = 1.0 / (40 * max(f, 1e-3))
-    if not math.isfinite(dt) or dt <= 0:
-        raise InputError(f"dt: must be a positive interval in s (got {dt})")
-    ratio = t_end / dt
-    if ratio >= MAX_ROWS:
-        raise InputError(f"t_end/dt: {ratio + 1:.3g} output rows (limit {MAX_ROWS}); "
-                         "shorten the run or raise --dt")
-    rows = int(ratio) + 1
-    if rows < 2:
-        raise InputError(f"t_end: {t_end:g} s is shorter than one output interval "
-                         f"(--dt {dt:g} s)")
+        dt = default_interval(gear, speed, e)
+    rows = output_rows(t_end, dt)
     limits = divergence_limits(gear)
     field_ = model.field_function(p, opts)
-    if np.any(np.abs(start - eq) >= limits):  # starts beyond the divergence limits
-        return _diverged_at_start(gear, start, eq, speed)
     fastest = limits / (MIN_STEP * float(dt * (rows - 1) or t_end))
     stage = "simulating [s]"
     told = [0.0]

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import io
 import math
+import numbers
 import shlex
 import time
 from collections.abc import Callable, Sequence
@@ -36,7 +37,12 @@ from shimmylab import api
 from shimmylab.errors import InputError
 from shimmylab.linear.stability import CriticalSpeedResult, speed_range
 from shimmylab.models import Gear
-from shimmylab.nonlinear.simulation import ResponseSummary
+from shimmylab.nonlinear.simulation import (
+    MAX_ROWS,
+    ResponseSummary,
+    default_interval,
+    output_rows,
+)
 from shimmylab.plots.nonlinear import time_history_figure
 from shimmylab.plots.stability import vgf_figure
 from shimmylab.plots.studies import limit_figure, map_figure, margin_figure, study_figure
@@ -50,6 +56,7 @@ from shimmylab.studies.design import (
     minimum_damper,
 )
 from shimmylab.studies.oneparam import StudySummary, run_study
+from shimmylab.studies.sweeps import MAX_POINTS, check_size
 from shimmylab.studies.uncertainty import MonteCarloResult, load_spec, monte_carlo
 
 __all__ = ["EmbeddedFigure", "TimeHistory", "MapSummary", "ReportSettings", "Report",
@@ -317,6 +324,15 @@ def _speed_text(v: float) -> float:
     return float(f"{v:.4g}")
 
 
+def _history_speeds(g: Gear, crit: CriticalSpeedResult) -> list[tuple[float, str]]:
+    """The speeds of the time histories [m/s], each with its relation to the critical speed."""
+    vcr = crit.critical_speed_m_s
+    if vcr is not None:
+        return [(_speed_text(BELOW * vcr), "below the critical speed"),
+                (_speed_text(ABOVE * vcr), "above the critical speed")]
+    return [(_speed_text(speed_range(g, None, None)[1]), "at the top of the speed range")]
+
+
 def build_report(gear: Gear, *, required: float | None = None, uncertainty: str | None = None,
                  points: int = STUDY_POINTS, map_speeds: int = STUDY_MAP_SPEEDS,
                  t_end: float = T_END, source_args: Sequence[str] | None = None,
@@ -352,12 +368,27 @@ def build_report(gear: Gear, *, required: float | None = None, uncertainty: str 
     ------
     InputError
         A required speed that is not a positive number, a bad uncertainty spec
-        (or a required speed above the top of its speed range), bad grid sizes.
+        (or a required speed above the top of its speed range), bad grid sizes
+        (``points``, ``map_speeds``: integers of at least 3, a map within
+        :data:`shimmylab.studies.sweeps.MAX_POINTS`), a ``t_end`` the time histories
+        cannot use (shorter than their output interval, or a million intervals or more):
+        all before any stage starts.
     """
     if required is not None and not (math.isfinite(required) and required > 0):
         raise InputError(f"required: must be a positive speed in m/s (got {required})")
     if not (math.isfinite(t_end) and t_end > 0):
         raise InputError(f"t_end: must be a positive duration in s (got {t_end})")
+    for name, count in (("points", points), ("map_speeds", map_speeds)):  # as run_study's
+        if isinstance(count, bool) or not isinstance(count, numbers.Integral) or count < 3:
+            raise InputError(f"{name}: at least 3 (got {count})")
+    # the largest piece, as shimmylab study: a map of points x map-speeds (the report has no
+    # --allow-large: MAX_POINTS binds), and the memory its results need
+    size = int(points) * int(map_speeds)
+    if size > MAX_POINTS:
+        raise InputError(f"points/map_speeds: {points} x {map_speeds} = {size:,} points per "
+                         f"stability map exceed the limit of {MAX_POINTS:,} (MAX_POINTS); use "
+                         "fewer points")
+    check_size(size, what="points/map_speeds", allow_large=True)
     start = time.perf_counter()
     spec = load_spec(uncertainty, gear) if uncertainty is not None else None
     if spec is not None and required is not None:  # refused before any work, not after
@@ -365,11 +396,27 @@ def build_report(gear: Gear, *, required: float | None = None, uncertainty: str 
         if not lo < required <= hi:
             raise InputError(f"required: {required:g} m/s must lie in ({lo:g}, {hi:g}] m/s, "
                              "the speeds the uncertainty summary searches")
+    g = _facade(gear)
+    # the time histories' speeds follow from the critical speed: it is computed first (the
+    # quickest analysis of the report), so that a t_end the histories cannot use is
+    # refused before any stage starts, not after the studies
+    crit = g.critical()
+    assert isinstance(crit, CriticalSpeedResult)  # one gear (scalar values), not a table
+    runs = _history_speeds(g, crit)
+    for speed, relation in runs:
+        step = default_interval(g, speed)
+        try:
+            output_rows(t_end, step)
+        except InputError:
+            raise InputError(f"t_end: {t_end:g} s does not suit the time history at {speed:g} "
+                             f"m/s ({relation}): its output interval is {step:.4g} s (1/40 of "
+                             "the period of its least damped mode), so t_end must be at least "
+                             f"that and below {MAX_ROWS:,} intervals ({MAX_ROWS * step:.4g} s)"
+                             ) from None
     settings = ReportSettings(required=None if required is None else float(required),
                               uncertainty=uncertainty, points=points, map_speeds=map_speeds,
                               t_end=float(t_end))
     tell = progress or (lambda stage: None)
-    g = _facade(gear)
     src = list(source_args) if source_args is not None else source_arguments(g)
     commands: dict[str, str] = {}
     figures: list[EmbeddedFigure] = []
@@ -378,9 +425,7 @@ def build_report(gear: Gear, *, required: float | None = None, uncertainty: str 
     description = describe_gear(g)
     commands["gear"] = command("params show", src)
 
-    tell("critical speeds")
-    crit = g.critical()
-    assert isinstance(crit, CriticalSpeedResult)  # one gear (scalar values), not a table
+    tell("critical speeds")  # (computed above, with the checks of the arguments)
     commands["critical"] = command("critical", src)
     commands["vgf"] = command("analyze", src, "--plot", "vgf.png")
     figures.append(EmbeddedFigure(
@@ -483,13 +528,6 @@ def build_report(gear: Gear, *, required: float | None = None, uncertainty: str 
 
     tell("time histories")
     histories = []
-    vcr = crit.critical_speed_m_s
-    lo, hi = speed_range(g, None, None)
-    if vcr is not None:
-        runs = [(_speed_text(BELOW * vcr), "below the critical speed"),
-                (_speed_text(ABOVE * vcr), "above the critical speed")]
-    else:
-        runs = [(_speed_text(hi), "at the top of the speed range")]
     for speed, relation in runs:
         sim = g.simulate(speed, t_end=t_end)
         assert sim.summary is not None  # simulate always classifies the response

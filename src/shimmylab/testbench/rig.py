@@ -36,7 +36,7 @@ import numpy as np
 from shimmylab.errors import InputError
 from shimmylab.linear.stability import MAX_SPEED
 from shimmylab.models import Gear
-from shimmylab.nonlinear.simulation import MAX_ROWS, simulate
+from shimmylab.nonlinear.simulation import MAX_ROWS, divergence_limits, simulate
 from shimmylab.results import jsonable
 from shimmylab.testbench._checks import OptionError, esc, integer, number
 from shimmylab.testbench.files import MIN_SAMPLES, Channel, write_csv, write_uff
@@ -299,6 +299,12 @@ def rig_campaign(gear: Gear, folder: str | os.PathLike, *, speeds: Sequence[floa
     if impact > 0 and rate is None:
         raise OptionError(f"{{impact}}: model {esc(gear.model.name)} has no torsion rate state",
                           "impact")
+    if impact > 0 and rate is not None:  # simulate refuses a start beyond the limits
+        limit = float(divergence_limits(gear)[gear.model.state_names.index(rate)])
+        if impact >= limit:
+            raise OptionError(f"{{impact}}: {impact:g} is at or beyond the divergence limit of "
+                              f"{rate} ({limit:g} in SI units), where a run stops at once; "
+                              "lower {impact}", "impact")
     out = check_folder(folder)
     rng = np.random.default_rng(seed)
     k = gear.model.state_names.index(gear.model.measured_state)
