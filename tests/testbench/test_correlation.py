@@ -11,6 +11,8 @@ import pytest
 from shimmylab import InputError, critical_speeds, eigenvalues, load_source
 from shimmylab.cli import run
 from shimmylab.testbench.correlation import (
+    Mode,
+    calibrate,
     correlate,
     extrapolate_damping,
     identify_modes,
@@ -198,7 +200,7 @@ def test_identified_modes_equal_the_true_eigenvalues(seed_campaign):
     doc = (Path(__file__).resolve().parents[2] / "docs" / "testdata.md").read_text()
     assert f"{pred:.1f} +-" in doc.replace("\n", " ") and f"true {true_vcr:.2f} m/s" in doc
     assert r.calibration is None and r.calibrated_rows == ()
-    assert r.to_pandas().shape == (4, 5)
+    assert r.to_pandas().shape == (4, 7) and r.to_pandas()["matched"].all()
 
 
 def test_calibration_recovers_the_damper(seed_campaign):
@@ -210,8 +212,129 @@ def test_calibration_recovers_the_damper(seed_campaign):
     true_vcr = critical_speeds(load_source(sets=["Csh=80"]), nonlinear=False).critical_speed_m_s
     assert r.calibrated_critical_speed_m_s == pytest.approx(true_vcr, rel=1e-3)
     assert r.calibration.to_pandas()["name"].tolist() == ["Csh"]
-    with pytest.raises(InputError, match="names: 'Csh' is given 2 times"):
+    with pytest.raises(InputError, match="fit: 'Csh' is given 2 times"):
         correlate(load_source(), read_manifest(str(seed_campaign)), fit=["Csh", "Csh"])
+
+
+def test_fit_of_a_parameter_the_equations_do_not_use_is_refused(seed_campaign, capsys,
+                                                                monkeypatch):
+    """The tester's finding: ``--fit H`` printed 'calibrated H = 0.31 m (95 % CI -inf to inf)'.
+    H enters no equation (its eigenvalues are bit-identical when it doubles): refused by name,
+    before any identification; so is Csh under a quadratic damper (no Csh in its equations)."""
+    gear = load_source()
+    h = gear.values()["H"]
+    a, b = eigenvalues(gear, 100.0), eigenvalues(gear.with_values(H=2 * h), 100.0)
+    assert np.array_equal(a.frequency_hz, b.frequency_hz)
+    assert np.array_equal(a.damping_ratio, b.damping_ratio)
+    runs = read_manifest(str(seed_campaign))
+    with pytest.raises(InputError, match="^fit H: not used by the equations of model"):
+        correlate(gear, runs, fit=["H"])
+    with pytest.raises(InputError, match="^names H: not used by the equations"):
+        calibrate(gear, [100.0], [Mode(12.0, 0.03, 1.0)], ["H"])
+    for extra, fragment in ((["--fit", "H"], "--fit H: not used by the equations"),
+                            (["--option", "damper=quadratic", "--set", "Cq=50", "--fit", "Csh"],
+                             "--fit Csh: not used by the equations of model xiao2025 with "
+                             "tire = point, geometry = exact, force = linear, "
+                             "damper = quadratic")):
+        assert run(["test", "correlate", str(seed_campaign), *extra]) == 2
+        out, err = capsys.readouterr()
+        assert out == "" and err.count("\n") == 1 and fragment in err, err
+    # the calibration itself refuses an interval without sensitivity, whatever lets the name
+    # through (here a used_parameters that wrongly says H is used): no infinite interval
+    impacts = read_manifest(str(seed_campaign)).impact
+    track = track_mode(impacts)
+    model = type(gear.model)
+    monkeypatch.setattr(model, "used_parameters",
+                        lambda self, p, o: frozenset(p), raising=True)
+    with pytest.raises(InputError, match="names H: not identifiable from these runs "
+                                         r"\(the identified frequencies and damping ratios do "
+                                         "not change with it"):
+        calibrate(gear, track.speeds_m_s, track.modes, ["H"])
+
+
+def test_parameters_with_proportional_effects_are_not_identifiable(seed_campaign):
+    """K1 and H1 of Table 1 move the modes in fixed proportion (checked here by finite
+    differences of the eigenvalues): fitted together their intervals span thousands of
+    N/m around 92 (they printed as a result); refused, both named."""
+    gear = load_source()
+    p = gear.values()
+
+    def moved(name):
+        e = eigenvalues(gear.with_values(**{name: p[name] * np.exp(1e-5)}), 100.0)
+        return np.r_[e.frequency_hz, e.damping_ratio]
+
+    base = eigenvalues(gear, 100.0)
+    base = np.r_[base.frequency_hz, base.damping_ratio]
+    dk, dh = moved("K1") - base, moved("H1") - base
+    assert np.allclose(dh, 2 * dk, rtol=1e-3, atol=1e-12)    # proportional columns
+    impacts = read_manifest(str(seed_campaign)).impact
+    track = track_mode(impacts)
+    with pytest.raises(InputError, match="names K1, H1: not identifiable from these runs "
+                                         r"\(known only to within a factor"):
+        calibrate(gear, track.speeds_m_s, track.modes, ["K1", "H1"])
+
+
+def _mixed_manifest(folder, sigma_campaign, speeds):
+    """Impact runs of the sigma campaign at ``speeds`` plus its 15 m/s taxi run (a forced
+    response, not a free decay) declared as an impact run at 20 m/s."""
+    base = Path(sigma_campaign).parent
+    runs = [(f"run-{v}ms-impact.uff", v) for v in speeds] + [("run-15ms.uff", 20)]
+    path = folder / "mixed.toml"
+    path.write_text("".join(f'[[run]]\nfile = "{(base / f).as_posix()}"\nchannel = "strut_y"\n'
+                            f'speed_m_s = {v}\ntest = "impact"\n' for f, v in runs))
+    return path
+
+
+def test_a_run_whose_mode_is_not_the_model_mode_is_flagged_and_excluded(sigma_campaign,
+                                                                        tmp_path, capsys):
+    """The tester's finding: a taxi record given as an impact run paired test 9.2 Hz with
+    model 118.6 Hz and gave a critical speed from its zero damping. Such a pair (frequencies
+    more than a factor max_ratio apart) is flagged and left out of the fits: the result is
+    that of the impact runs alone."""
+    gear = load_source("xiao2025-table2")
+    mixed = _mixed_manifest(tmp_path, sigma_campaign, (5, 15, 25))
+    r = correlate(gear, read_manifest(str(mixed)), fmax=1000)
+    bad = [row for row in r.rows if row.file.endswith("run-15ms.uff")]
+    assert [row.matched for row in r.rows if row not in bad] == [True] * 3
+    (row,) = bad
+    assert not row.matched and row.speed_m_s == 20 and r.excluded == (row,)
+    e = eigenvalues(gear, 20.0)                       # the model's modes at 20 m/s
+    fm = e.frequency_hz[e.frequency_hz > 0]
+    assert np.min(np.abs(fm / row.test_frequency_hz - 1)) > 0.5    # no model mode near it
+    assert row.to_dict()["frequency_ratio"] == pytest.approx(
+        row.model_frequency_hz / row.test_frequency_hz, rel=1e-12)
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "testdata.md").read_text()
+    assert (f"gives {row.test_frequency_hz:.2f} Hz against the model's "
+            f"{row.model_frequency_hz:.2f} Hz (a factor {row.frequency_ratio:.2f})"
+            in doc.replace("\n  ", " ")), "docs/testdata.md: the mode-check example"
+    alone = correlate(gear, read_manifest(str(sigma_campaign)), fmax=1000)
+    assert r.extrapolation == alone.extrapolation and 20.0 not in r.extrapolation.speeds_m_s
+    # the command line: one warning line naming the run, the row flagged, the JSON too
+    assert run(["test", "correlate", str(mixed), "xiao2025-table2", "--fmax", "1000"]) == 0
+    out, err = capsys.readouterr()
+    assert err.count("\n") == 1 and err.startswith("warning: ") and "run-15ms.uff (20 m/s)" in err
+    assert f"| 20 | {row.test_frequency_hz:.4f} |" in out and "| no: frequencies a factor" in out
+    assert run(["test", "correlate", str(mixed), "xiao2025-table2", "--fmax", "1000",
+                "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert [x["matched"] for x in data["rows"]] == [True, True, False, True]
+    assert data["max_ratio"] == 1.5
+    # a looser tolerance takes the run back in (the pair is then used, as before the check)
+    loose = correlate(gear, read_manifest(str(mixed)), fmax=1000, max_ratio=100)
+    assert loose.excluded == () and 20.0 in loose.extrapolation.speeds_m_s
+
+
+def test_too_few_runs_matching_the_model_refuse_the_estimate(sigma_campaign, tmp_path, capsys):
+    """Two impact runs and the taxi record (the tester's ci_taxi.toml): one run is excluded,
+    two are left, too few for the damping extrapolation: refused, the run named."""
+    mixed = _mixed_manifest(tmp_path, sigma_campaign, (5, 15))
+    with pytest.raises(InputError, match=r"1 of the 3 impact runs identifies no mode within a "
+                                         r"factor max_ratio 1.5 of a model mode \(\S*run-15ms"):
+        correlate(load_source("xiao2025-table2"), read_manifest(str(mixed)), fmax=1000)
+    assert run(["test", "correlate", str(mixed), "xiao2025-table2", "--fmax", "1000"]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1 and "factor --max-ratio 1.5" in err
+    assert "run-15ms.uff at 20 m/s" in err and "needs at least 3" in err
 
 
 def test_calibration_of_a_table2_omission(sigma_campaign):
@@ -257,6 +380,8 @@ def test_correlate_cli(seed_campaign, capsys, tmp_path):
     (["--order", "1"], "--order: must be at least 2"),
     (["--order", "1000"], "--order 1000: too few samples"),
     (["--plot", "c.gif"], "--plot c.gif: unsupported file type"),
+    (["--max-ratio", "1"], "--max-ratio: must be greater than 1"),
+    (["--max-ratio", "nan"], "--max-ratio: must be a finite"),
 ])
 def test_correlate_bad_input(seed_campaign, capsys, extra, fragment):
     assert run(["test", "correlate", str(seed_campaign), *extra]) == 2
@@ -276,6 +401,8 @@ def test_result_dicts_are_json_ready_like_every_other_result():
     row = CorrelationRow(50.0, 11.8, nan, 11.7, 0.05)
     assert row.to_dict()["test_damping_ratio"] is None
     assert row.to_dict()["model_damping_ratio"] == 0.05
+    assert row.to_dict()["frequency_ratio"] == pytest.approx(11.8 / 11.7, rel=1e-12)
+    assert row.to_dict()["matched"] is True
     mode = Mode(nan, 0.1, 1e-3)
     json.dumps([row.to_dict(), mode.to_dict()], allow_nan=False)
     fit = DampingExtrapolation(critical_speed_m_s=nan, std_m_s=math.inf, coefficients=(1.0, nan),

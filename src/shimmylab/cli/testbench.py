@@ -46,7 +46,8 @@ FLAGS = {"quantity": "--quantity", "assume_quantity": "--quantity", "window": "-
          "highpass_hz": "--highpass", "detrend": "--detrend", "order": "--order",
          "names": "--fit", "folder": "--out", "duration": "--duration", "fs": "--fs",
          "noise": "--noise", "runout": "--runout", "radius": "--radius", "seed": "--seed",
-         "impact": "--impact", "speeds": "--speeds", "min_snr": "--min-snr"}
+         "impact": "--impact", "speeds": "--speeds", "min_snr": "--min-snr", "fit": "--fit",
+         "max_ratio": "--max-ratio"}
 
 QuantityOpt = Annotated[str | None, typer.Option(
     "--quantity", help="displacement, velocity or acceleration: of the spectra (default: as "
@@ -351,6 +352,9 @@ def test_correlate(campaign: Annotated[str, typer.Argument(help="Campaign manife
                    fmax: Annotated[float | None, typer.Option(
                        "--fmax", help="Highest mode frequency [Hz] (> --fmin; inf: no limit; "
                                       "default: Nyquist).", show_default=False)] = None,
+                   max_ratio: Annotated[float, typer.Option(
+                       "--max-ratio", help="Largest ratio of test to model frequency (either "
+                                           "way) of a run used by the fits (> 1).")] = 1.5,
                    plot: Annotated[str | None, typer.Option(
                        "--plot", help="Figure of model and test against speed (.png, .pdf, "
                                       ".svg).")] = None,
@@ -370,6 +374,9 @@ def test_correlate(campaign: Annotated[str, typer.Argument(help="Campaign manife
         ``--order``: poles of the matrix pencil.
     fmin, fmax : float
         ``--fmin``/``--fmax``: band of the identified modes [Hz].
+    max_ratio : float
+        ``--max-ratio``: a run whose test and model frequencies differ by more
+        than this factor is flagged (a ``warning:`` line) and left out of the fits.
     plot : str, optional
         ``--plot``: figure file (png, pdf, svg).
     set_, tire, option
@@ -379,6 +386,8 @@ def test_correlate(campaign: Annotated[str, typer.Argument(help="Campaign manife
     quiet : bool
         ``--quiet``: no progress bar.
     """
+    import sys
+
     from shimmylab.testbench._checks import band, integer
     from shimmylab.testbench.correlation import correlate
     from shimmylab.testbench.files import read_manifest
@@ -391,8 +400,14 @@ def test_correlate(campaign: Annotated[str, typer.Argument(help="Campaign manife
         gear = _gear(source, set_, tire, option)
         with progress_bar(quiet) as progress:
             r = correlate(gear, runs, fit=fit or [], order=order, fmin=fmin, fmax=fmax,
-                          progress=progress)
+                          max_ratio=max_ratio, progress=progress)
     label = gear.title or gear.source
+    for row in r.excluded:
+        print(f"warning: {row.file} ({row.speed_m_s:g} m/s): the identified mode "
+              f"({row.test_frequency_hz:.4f} Hz) is not the model mode "
+              f"({row.model_frequency_hz:.4f} Hz, a factor {row.frequency_ratio:.3g} > "
+              f"--max-ratio {r.max_ratio:g}): left out of the damping trend and the "
+              "calibration", file=sys.stderr)
     if plot:
         from shimmylab.plots.testbench import correlation_figure
 
@@ -404,12 +419,14 @@ def test_correlate(campaign: Annotated[str, typer.Argument(help="Campaign manife
 
     def show(rows, title):
         print(title)
-        print("| V [m/s] | test f [Hz] | test zeta | model f [Hz] | model zeta |")
-        print("|---|---|---|---|---|")
+        print("| V [m/s] | test f [Hz] | test zeta | model f [Hz] | model zeta | used |")
+        print("|---|---|---|---|---|---|")
         for row in rows:
+            used = ("yes" if row.matched else
+                    f"no: frequencies a factor {row.frequency_ratio:.3g} apart")
             print(f"| {row.speed_m_s:g} | {row.test_frequency_hz:.4f} | "
                   f"{row.test_damping_ratio:.4f} | {row.model_frequency_hz:.4f} | "
-                  f"{row.model_damping_ratio:.4f} |")
+                  f"{row.model_damping_ratio:.4f} | {used} |")
 
     show(r.rows, f"{label} against {campaign} (impact runs):")
     if r.calibration is not None:

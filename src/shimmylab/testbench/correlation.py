@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -41,7 +41,7 @@ from shimmylab.testbench.files import Channel, Run
 
 __all__ = ["Mode", "ModeSet", "identify_modes", "DampingExtrapolation", "extrapolate_damping",
            "Calibration", "CalibratedParameter", "calibrate", "ModeTrack", "track_mode",
-           "CorrelationRow", "CorrelationResult", "correlate", "Progress"]
+           "CorrelationRow", "CorrelationResult", "correlate", "MAX_RATIO", "Progress"]
 
 Progress = Callable[[str, int, "int | None"], None]
 
@@ -209,7 +209,12 @@ def identify_modes(channel: Channel, *, order: int = 8, fmin: float = 0.5,
     s = np.log(z.astype(complex)) / channel.dt
     # amplitudes by least squares on the Vandermonde basis
     t = np.arange(n)
-    basis = z[None, :] ** t[:, None]
+    with np.errstate(over="ignore", invalid="ignore"):
+        basis = z[None, :] ** t[:, None]
+    if not np.isfinite(basis).all():  # LAPACK hangs or fails on inf/NaN
+        raise InputError(f"{channel.source}: a pole grows {np.max(np.abs(z)):.4g} times per "
+                         f"sample, its {n}-sample basis overflows: the record is not a free "
+                         "decay (a spike or a jump in it?)")
     amp = np.linalg.lstsq(basis, x.astype(complex), rcond=None)[0]
     modes = []
     top = min(hi, 0.5 / channel.dt)
@@ -442,6 +447,11 @@ def extrapolate_damping(speeds: Sequence[float], damping: Sequence[float], *,
 
 
 # ----------------------------------------------------------------- calibration
+MAX_LOG_STD = 1.0
+"""Largest 1-sigma of a calibrated parameter's logarithm: beyond it (the value known only
+to within a factor e = 2.7 at 1 sigma, its 95 % interval spanning a factor 50) the
+parameter is not identifiable from the runs and no value is returned."""
+
 @dataclass(frozen=True)
 class CalibratedParameter:
     """One calibrated parameter.
@@ -527,6 +537,10 @@ class Calibration:
                                            "unit"])
 
 
+def _speeds_text(speeds: Iterable[float]) -> str:
+    return ", ".join(f"{v:g}" for v in sorted(set(float(v) for v in speeds)))
+
+
 def _model_mode(gear: Gear, speed: float, target_hz: float) -> tuple[float, float]:
     e = eigenvalues(gear, speed)
     osc = e.frequency_hz > 0
@@ -534,23 +548,34 @@ def _model_mode(gear: Gear, speed: float, target_hz: float) -> tuple[float, floa
     return float(e.frequency_hz[i]), float(e.damping_ratio[i])
 
 
-def _check_names(gear: Gear, names: Sequence[str]) -> list[str]:
+def _check_names(gear: Gear, names: Sequence[str], what: str = "names") -> list[str]:
+    """Refuse names to calibrate that are repeated, unknown, not positive, or not used.
+
+    ``what`` is the caller's parameter (``names`` of :func:`calibrate`, ``fit`` of
+    :func:`correlate`), named in the errors.
+    """
     from shimmylab.errors import suggest
 
     names = list(names)
     if not names:
-        raise OptionError("{names}: name at least one parameter to calibrate", "names")
+        raise OptionError(f"{{{what}}}: name at least one parameter to calibrate", what)
     known = gear.model.Parameters.names()
     base = gear.values()
+    used = gear.model.used_parameters(base, gear.options)
+    options = ", ".join(f"{k} = {v}" for k, v in gear.options.items())
     for n in names:
         if names.count(n) > 1:
-            raise OptionError(f"{{names}}: '{esc(n)}' is given {names.count(n)} times", "names")
+            raise OptionError(f"{{{what}}}: '{esc(n)}' is given {names.count(n)} times", what)
         if n not in known:
-            raise OptionError(f"{{names}}: unknown parameter '{esc(n)}'{esc(suggest(n, known))}",
-                              "names")
+            raise OptionError(f"{{{what}}}: unknown parameter '{esc(n)}'{esc(suggest(n, known))}",
+                              what)
         if not base.get(n, 0) > 0:
-            raise OptionError(f"{{names}} {esc(n)}: needs a positive starting value (got "
-                              f"{esc(base.get(n))})", "names")
+            raise OptionError(f"{{{what}}} {esc(n)}: needs a positive starting value (got "
+                              f"{esc(base.get(n))})", what)
+        if n not in used:
+            raise OptionError(f"{{{what}}} {esc(n)}: not used by the equations of model "
+                              f"{esc(gear.model.name)} with {esc(options)}: the test data "
+                              "cannot calibrate it", what)
     return names
 
 
@@ -583,10 +608,28 @@ def calibrate(gear: Gear, speeds: Sequence[float], modes: Sequence[Mode],
     Returns
     -------
     Calibration
+
+    Raises
+    ------
+    InputError
+        A name repeated, unknown, without a positive starting value, or not
+        used by the equations under the gear's options; or a parameter the
+        modes do not identify, "not identifiable from these runs": the modes do
+        not change with it (a zero column of the Jacobian, an infinite
+        interval), or the 1-sigma of its logarithm exceeds
+        :data:`MAX_LOG_STD` (1: known only to within a factor 2.7), as when
+        parameters with proportional effects are fitted together.
     """
+    return _calibrate(gear, speeds, modes, names, damping_weight, progress, "names")
+
+
+def _calibrate(gear: Gear, speeds: Sequence[float], modes: Sequence[Mode],
+               names: Sequence[str], damping_weight: float, progress: Progress | None,
+               what: str) -> Calibration:
+    """:func:`calibrate`, its errors naming the caller's parameter ``what``."""
     from scipy.optimize import least_squares
 
-    names = _check_names(gear, names)
+    names = _check_names(gear, names, what)
     damping_weight = number("damping_weight", damping_weight, minimum=0.0)
     if len(speeds) != len(modes):
         raise OptionError("{speeds}, {modes}: one mode per speed", "speeds", "modes")
@@ -611,12 +654,38 @@ def calibrate(gear: Gear, speeds: Sequence[float], modes: Sequence[Mode],
     sol = least_squares(residuals, x0, x_scale=1.0, diff_step=1e-6)
     dof = max(1, sol.fun.size - len(names))
     s2 = float(sol.fun @ sol.fun) / dof
-    try:
-        cov_log = s2 * np.linalg.inv(sol.jac.T @ sol.jac)
-    except np.linalg.LinAlgError:
-        cov_log = np.full((len(names), len(names)), np.inf)
+    jac = np.asarray(sol.jac, dtype=float)
+    # an interval exists only where the modes change with the parameters: a zero column of
+    # the Jacobian (no sensitivity) or proportional columns make it infinite, nearly
+    # proportional ones make it huge (MAX_LOG_STD)
+    rank = int(np.linalg.matrix_rank(jac)) if np.all(np.isfinite(jac)) else 0
+    cov_log = np.full((len(names), len(names)), np.inf)
+    if rank == len(names):
+        try:
+            cov_log = s2 * np.linalg.inv(jac.T @ jac)
+        except np.linalg.LinAlgError:
+            pass
     values = np.exp(sol.x)
-    std = values * np.sqrt(np.diag(cov_log))      # delta method from log space
+    sd_log = np.sqrt(np.diag(cov_log))
+    std = values * sd_log                          # delta method from log space
+    loose = [n for n, sd in zip(names, sd_log, strict=True) if not sd <= MAX_LOG_STD]
+    if loose:
+        flat = [n for n, col in zip(names, jac.T, strict=True)
+                if not np.any(col != 0) or not np.all(np.isfinite(col))]
+        if flat:
+            loose = flat
+            why = ("the identified frequencies and damping ratios do not change with "
+                   f"{'it' if len(flat) == 1 else 'them'}")
+        else:
+            spread = float(np.exp(np.max(sd_log)))
+            why = (f"known only to within a factor {spread:.3g} at 1 sigma" if
+                   math.isfinite(spread) else "an infinite confidence interval")
+            if len(names) > 1:
+                why += ("; the effects of the parameters fitted together on the identified "
+                        "modes may be nearly proportional: fit fewer at once")
+        listed = esc(", ".join(loose))
+        raise OptionError(f"{{{what}}} {listed}: not identifiable from these runs ({why}; "
+                          f"{len(modes)} run(s) at {esc(_speeds_text(speeds))} m/s)", what)
     ci = np.column_stack([values - 1.96 * std, values + 1.96 * std])
     return Calibration(list(names), values, std, ci,
                        float(np.sqrt(np.mean(sol.fun ** 2))),
@@ -715,6 +784,13 @@ class CorrelationRow:
         Identified from the run [Hz], [-].
     model_frequency_hz, model_damping_ratio : float
         The model's mode nearest in frequency [Hz], [-].
+    file : str
+        The run.
+    matched : bool
+        The test mode is near the model mode (their frequency ratio, the larger
+        over the smaller, at most ``max_ratio`` of :func:`correlate`): the run
+        is used by the damping trend and the calibration. False: a different
+        mode (or none) was identified; the run is excluded.
     """
 
     speed_m_s: float
@@ -722,10 +798,18 @@ class CorrelationRow:
     test_damping_ratio: float
     model_frequency_hz: float
     model_damping_ratio: float
+    file: str = ""
+    matched: bool = True
+
+    @property
+    def frequency_ratio(self) -> float:
+        """Larger over smaller of the test and model frequencies [-] (1: equal)."""
+        a, b = sorted((abs(self.test_frequency_hz), abs(self.model_frequency_hz)))
+        return b / a if a > 0 else math.inf
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain dict of the fields."""
-        return jsonable(asdict(self))
+        """Plain dict of the fields and ``frequency_ratio``."""
+        return jsonable({**asdict(self), "frequency_ratio": self.frequency_ratio})
 
 
 @dataclass(frozen=True)
@@ -748,9 +832,12 @@ class CorrelationResult:
     calibration : Calibration or None
         With ``fit``: the calibrated parameters.
     calibrated_rows : tuple of CorrelationRow
-        Model columns from the calibrated gear (empty without ``fit``).
+        Model columns from the calibrated gear (empty without ``fit``);
+        ``matched`` as in :attr:`rows` (the runs the calibration used).
     calibrated_critical_speed_m_s : float or None
         Critical speed of the calibrated gear [m/s].
+    max_ratio : float
+        Largest frequency ratio of a matched pair (see :attr:`CorrelationRow.matched`).
     """
 
     rows: tuple[CorrelationRow, ...]
@@ -761,17 +848,24 @@ class CorrelationResult:
     calibration: Calibration | None = None
     calibrated_rows: tuple[CorrelationRow, ...] = ()
     calibrated_critical_speed_m_s: float | None = None
+    max_ratio: float = 1.5
+
+    @property
+    def excluded(self) -> tuple[CorrelationRow, ...]:
+        """Rows whose test mode is not near the model mode (left out of the fits)."""
+        return tuple(r for r in self.rows if not r.matched)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (the ``test correlate --json`` object).
 
-        ``rows``; ``extrapolation`` (the fit, with ``model_critical_speed_m_s``
-        and ``search_range_m_s``); with a calibration, ``calibration``
-        (``parameters``, ``residual_rms``, ``evaluations``, ``rows`` and
-        ``critical_speed_m_s`` of the calibrated gear).
+        ``rows`` (each with ``file``, ``matched`` and ``frequency_ratio``);
+        ``max_ratio``; ``extrapolation`` (the fit of the matched rows, with
+        ``model_critical_speed_m_s`` and ``search_range_m_s``); with a
+        calibration, ``calibration`` (``parameters``, ``residual_rms``,
+        ``evaluations``, ``rows`` and ``critical_speed_m_s`` of the calibrated gear).
         """
         out: dict[str, Any] = {
-            "rows": [r.to_dict() for r in self.rows],
+            "rows": [r.to_dict() for r in self.rows], "max_ratio": self.max_ratio,
             "extrapolation": {**self.extrapolation.to_dict(),
                               "model_critical_speed_m_s": self.model_critical_speed_m_s,
                               "search_range_m_s": list(self.search_range_m_s)}}
@@ -793,36 +887,69 @@ class CorrelationResult:
         return df
 
 
+MAX_RATIO = 1.5
+"""Default largest frequency ratio (larger over smaller) of a test mode and its model mode."""
+
+
 def correlate(gear: Gear, runs: Iterable[Run], *, fit: Sequence[str] = (), order: int = 8,
               fmin: float = 0.5, fmax: float | None = None, svd: str = "truncated",
+              max_ratio: float = MAX_RATIO,
               progress: Progress | None = None) -> CorrelationResult:
     """Model against test on the impact runs of a campaign.
+
+    Each run's identified mode is compared with the model's mode nearest in
+    frequency (so no other model mode is nearer). A pair whose frequencies
+    differ by more than a factor ``max_ratio`` is not the same mode (a forced
+    response, a record that is not a free decay, a tracked mode that jumped):
+    the row is flagged (``matched`` False) and left out of the damping trend
+    and the calibration.
 
     Parameters
     ----------
     gear : Gear
         The model.
     runs : iterable of Run
-        A campaign (its impact runs are used; at least 3, at 2 or more speeds).
+        A campaign (its impact runs are used; at least 3, at 2 or more speeds,
+        matching a model mode).
     fit : sequence of str
-        Parameters to calibrate (each once); none: no calibration.
+        Parameters to calibrate (each once, used by the equations under the
+        gear's options); none: no calibration.
     order : int
         Poles of the matrix pencil (>= 2).
     fmin, fmax : float
         Band of the identified modes [Hz].
     svd : {"truncated", "full"}
         See :func:`identify_modes`.
+    max_ratio : float
+        Largest ratio, larger over smaller, of the test and model frequencies
+        of a pair used (finite, > 1; default 1.5). A frequency goes as the
+        square root of a stiffness over an inertia: 1.5 admits a model whose
+        stiffness or inertia is off by a factor up to 2.25, which a
+        calibration can start from, and rejects a mode a factor 1.5 or more
+        away.
     progress : callable, optional
         ``progress(stage, done, total)`` after each step.
 
     Returns
     -------
     CorrelationResult
+
+    Raises
+    ------
+    InputError
+        Bad options; fewer than 3 impact runs or 2 speeds, in the campaign or
+        left after the runs not matching a model mode are excluded (the message
+        names them); a ``fit`` parameter the equations do not use or the runs
+        do not identify.
     """
     order = integer("order", order, minimum=2)
     fmin, fmax = band(fmin, fmax)
+    max_ratio = number("max_ratio", max_ratio)
+    if not max_ratio > 1:
+        raise OptionError(f"{{max_ratio}}: must be greater than 1 (got {max_ratio:g})",
+                          "max_ratio")
     if fit:
-        _check_names(gear, fit)
+        _check_names(gear, fit, "fit")
     impacts = [r for r in runs if r.test == "impact"]
     if len(impacts) < 3:
         raise InputError(f"correlate: needs at least 3 impact runs (got {len(impacts)}); "
@@ -833,15 +960,31 @@ def correlate(gear: Gear, runs: Iterable[Run], *, fit: Sequence[str] = (), order
                          "m/s; the damping extrapolation needs at least 2 distinct speeds")
     track = track_mode(impacts, order=order, fmin=fmin, fmax=fmax, svd=svd, progress=progress)
     modes = list(track.modes)
+    files = [r.file for r in impacts]
 
     def table(g: Gear) -> tuple[CorrelationRow, ...]:
         rows = []
-        for v, m in zip(speeds, modes, strict=True):
+        for v, m, file in zip(speeds, modes, files, strict=True):
             f, z = _model_mode(g, v, m.frequency_hz)
-            rows.append(CorrelationRow(v, m.frequency_hz, m.damping_ratio, f, z))
+            row = CorrelationRow(v, m.frequency_hz, m.damping_ratio, f, z, file)
+            rows.append(replace(row, matched=bool(row.frequency_ratio <= max_ratio)))
         return tuple(rows)
 
-    ext = extrapolate_damping(speeds, [m.damping_ratio for m in modes])
+    rows = table(gear)
+    used = [i for i, r in enumerate(rows) if r.matched]
+    left = [speeds[i] for i in used]
+    if len(used) < 3 or len(set(left)) < 2:
+        bad = "; ".join(f"{esc(r.file)} at {r.speed_m_s:g} m/s: test {r.test_frequency_hz:.4g} "
+                        f"Hz, model {r.model_frequency_hz:.4g} Hz"
+                        for r in rows if not r.matched)
+        n = len(rows) - len(used)
+        raise OptionError(f"correlate: {n} of the {len(rows)} impact runs "
+                          f"identif{'ies' if n == 1 else 'y'} no mode within a factor "
+                          f"{{max_ratio}} {max_ratio:g} of a model mode ({bad}); "
+                          f"{len(used)} run(s) at "
+                          f"{len(set(left))} speed(s) left: the damping extrapolation needs "
+                          "at least 3 at 2 or more distinct speeds", "max_ratio")
+    ext = extrapolate_damping(left, [modes[i].damping_ratio for i in used])
     lo = min(speeds) * 0.5
     hi = max(3 * max(speeds), 2 * np.nan_to_num(ext.critical_speed_m_s, nan=0.0))
     if not hi > lo:
@@ -851,10 +994,13 @@ def correlate(gear: Gear, runs: Iterable[Run], *, fit: Sequence[str] = (), order
     model = critical_speeds(gear, vmin=lo, vmax=hi, nonlinear=False)
     _tell(progress, "model critical speed", 1, steps)
     if not fit:
-        return CorrelationResult(table(gear), track, ext, model.critical_speed_m_s, (lo, hi))
-    cal = calibrate(gear, speeds, modes, fit, progress=progress)
+        return CorrelationResult(rows, track, ext, model.critical_speed_m_s, (lo, hi),
+                                 max_ratio=max_ratio)
+    cal = _calibrate(gear, left, [modes[i] for i in used], fit, 1.0, progress, "fit")
     _tell(progress, "calibrated critical speed", 1, steps)
     calibrated = critical_speeds(cal.gear, vmin=lo, vmax=hi, nonlinear=False)
     _tell(progress, "calibrated critical speed", 2, steps)
-    return CorrelationResult(table(gear), track, ext, model.critical_speed_m_s, (lo, hi), cal,
-                             table(cal.gear), calibrated.critical_speed_m_s)
+    after = tuple(replace(c, matched=r.matched) for c, r in zip(table(cal.gear), rows,
+                                                                 strict=True))
+    return CorrelationResult(rows, track, ext, model.critical_speed_m_s, (lo, hi), cal,
+                             after, calibrated.critical_speed_m_s, max_ratio)
