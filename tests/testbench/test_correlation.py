@@ -322,6 +322,18 @@ def test_a_run_whose_mode_is_not_the_model_mode_is_flagged_and_excluded(sigma_ca
     # a looser tolerance takes the run back in (the pair is then used, as before the check)
     loose = correlate(gear, read_manifest(str(mixed)), fmax=1000, max_ratio=100)
     assert loose.excluded == () and 20.0 in loose.extrapolation.speeds_m_s
+    # the figure draws the excluded run apart (grey x), not as a test point the fits used
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from shimmylab.plots.testbench import correlation_figure
+
+    for ax, key in zip(correlation_figure(r).axes[:2],
+                       ("test_frequency_hz", "test_damping_ratio"), strict=True):
+        lines = {line.get_label(): line for line in ax.get_lines()}
+        assert list(lines["test"].get_xdata()) == [x.speed_m_s for x in r.rows if x.matched]
+        apart = next(line for name, line in lines.items() if name.startswith("test, not used"))
+        assert list(apart.get_ydata()) == [getattr(row, key)]
 
 
 def test_too_few_runs_matching_the_model_refuse_the_estimate(sigma_campaign, tmp_path, capsys):

@@ -151,9 +151,15 @@ def correlation_figure(result: CorrelationResult, *, title: str = "",
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
     rows = result.rows
     v = [r.speed_m_s for r in rows]
-    ax1.plot(v, [r.test_frequency_hz for r in rows], "o", label="test")
+    used = [r for r in rows if r.matched]
+    out = [r for r in rows if not r.matched]  # paired with no model mode: left out of the fits
+    for ax, key in ((ax1, "test_frequency_hz"), (ax2, "test_damping_ratio")):
+        ax.plot([r.speed_m_s for r in used], [getattr(r, key) for r in used], "o", label="test")
+        if out:
+            ax.plot([r.speed_m_s for r in out], [getattr(r, key) for r in out], "x",
+                    color="0.5", label="test, not used (no model mode within the frequency "
+                                       "ratio)")
     ax1.plot(v, [r.model_frequency_hz for r in rows], "-", label="model")
-    ax2.plot(v, [r.test_damping_ratio for r in rows], "o", label="test")
     ax2.plot(v, [r.model_damping_ratio for r in rows], "-", label="model")
     if result.calibrated_rows:
         cal = result.calibrated_rows
