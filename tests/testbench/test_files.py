@@ -166,7 +166,7 @@ def test_parse_unit():
 
 
 def test_csv_units_and_byte_order_mark(tmp_path):
-    rows = "\n".join(f"{i * 0.001},{np.sin(i)},{np.cos(i)}" for i in range(20))
+    rows = "".join(f"{i * 0.001},{np.sin(i)},{np.cos(i)}\n" for i in range(20))
     path = tmp_path / "b.csv"
     path.write_text("\ufefft [s],v [mm/s],a [g]\n" + rows, encoding="utf-8")
     v, a = read_channels(str(path))
@@ -277,7 +277,7 @@ def test_bad_files(tmp_path):
             read_channels(str(path)) if not name.endswith(".toml") else read_manifest(str(path))
         assert name in str(info.value) and "\n" not in str(info.value)
 
-    rows = "\n".join(f"{i * 0.001},{np.sin(i)}" for i in range(20))
+    rows = "".join(f"{i * 0.001},{np.sin(i)}\n" for i in range(20))
     bad("h.csv", "time,v\n" + rows, "NAME \\[UNIT\\]")
     bad("u.csv", "t [s],v [km/h]\n" + rows, "unit 'km/h'")
     bad("m.csv", "t [s],v [m/s],w [m]\n" + rows, "line 2: 2 columns")

@@ -28,7 +28,13 @@ Readers:
 * **CSV**: a header row ``t [s],NAME [UNIT],...`` then one row per sample;
   the unit of each channel (any of the labels above) gives its quantity and
   scale. Time steps must be uniform (to 1e-6 relative) and samples finite.
-  A UTF-8 byte-order mark is accepted.
+  A UTF-8 byte-order mark is accepted. Every line ends with a line end: a
+  last line without one is refused as truncated (a file cut short, perhaps
+  inside a number), naming its line.
+* **Samples** (both formats), in SI units, must be finite and of magnitude at
+  most :data:`MAX_SAMPLE` = 1e100 (m, m/s or m/s^2): far beyond any
+  measurement, and low enough that squares, sums over the samples and the
+  spectra of the converted quantities stay inside float64 (1.8e308).
 * A **campaign manifest** (TOML) lists runs::
 
       [[run]]
@@ -39,12 +45,18 @@ Readers:
       test = "taxi"           # or "impact": a free decay after an impact
       quantity = "velocity"   # optional: for records that declare no quantity
 
+  Other keys are refused (with the nearest known key). Two taxi runs at the
+  same speed are refused (the summary has one row and one figure per taxi
+  speed); impact runs may repeat a speed (the damping extrapolation uses the
+  repeats for its uncertainty).
+
 A source that is a folder, a FIFO or a device is refused (never waited on).
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 import re
@@ -56,17 +68,23 @@ from typing import Any
 
 import numpy as np
 
-from shimmylab.errors import InputError
+from shimmylab.errors import InputError, suggest
 from shimmylab.testbench._checks import OptionError, choice, esc
 
 __all__ = ["Unit", "Channel", "Recording", "Run", "Campaign", "read_uff", "write_uff", "read_csv",
            "write_csv", "read_channels", "read_manifest", "parse_unit", "QUANTITIES", "UNITS",
-           "G_N", "MIN_SAMPLES"]
+           "G_N", "MIN_SAMPLES", "MAX_SAMPLE", "RUN_KEYS"]
 
 QUANTITIES = ("displacement", "velocity", "acceleration")
 UNITS = {"displacement": "m", "velocity": "m/s", "acceleration": "m/s^2"}
 G_N = 9.80665  # standard gravity [m/s^2]: the unit "g"
 MIN_SAMPLES = 8
+# Largest sample magnitude read [SI unit]. No instrument measures anything near it; a
+# value beyond it is a corrupt or mis-scaled file. It keeps x**2 (1e200) times any sample
+# count or spectral scale factor (window gains, (2 pi f)^2 to 1e20 and more) below the
+# float64 maximum 1.8e308, so spectra, PSDs and figures of read data stay finite.
+MAX_SAMPLE = 1e100
+RUN_KEYS = ("file", "channel", "speed_m_s", "notes", "test", "quantity")
 _UFF_TYPES = {8: "displacement", 11: "velocity", 12: "acceleration"}
 _UFF_CODES = {v: k for k, v in _UFF_TYPES.items()}
 _ORDER = {"displacement": 0, "velocity": 1, "acceleration": 2}
@@ -316,10 +334,23 @@ def _source_file(path: str) -> Path:
     return p
 
 
-def _check_samples(data: np.ndarray, where: str) -> None:
-    bad = np.nonzero(~np.isfinite(data))[0]
+def _check_samples(data: np.ndarray, where: str, unit: str, first_line: int | None = None
+                   ) -> None:
+    """Refuse non-finite samples, samples beyond ``MAX_SAMPLE`` and too few samples.
+
+    ``first_line``: file line of sample 0 (CSV), to name the line of a bad sample.
+    """
+    with np.errstate(invalid="ignore"):
+        bad = np.nonzero(~(np.abs(data) <= MAX_SAMPLE))[0]
     if bad.size:
-        raise InputError(f"{where}: sample {int(bad[0])} is not a finite number")
+        i = int(bad[0])
+        at = f"line {first_line + i}: sample {i}" if first_line is not None else f"sample {i}"
+        v = float(data[i])
+        if not math.isfinite(v):
+            raise InputError(f"{where}: {at} is not a finite number")
+        raise InputError(f"{where}: {at} is {v:.6g} {unit}: beyond the readable magnitude "
+                         f"{MAX_SAMPLE:g} {unit} (a corrupt or mis-scaled file; larger values "
+                         "overflow their squares and spectra)")
     if data.size < MIN_SAMPLES:
         raise InputError(f"{where}: too few samples ({data.size}; at least {MIN_SAMPLES})")
 
@@ -489,8 +520,9 @@ def _uff_channel(ds: dict, where: str, units: tuple[float, float, str] | None,
                           "the measured quantity is unknown; give it with {assume_quantity}",
                           "assume_quantity")
     source = ("ordinate data type" if from_type else "unit label" if from_label else "assumed")
-    data = data * factor
-    _check_samples(data, where)
+    with np.errstate(over="ignore"):
+        data = data * factor
+    _check_samples(data, where, UNITS[quantity])
     if not from_label:
         declared_unit = f"{UNITS[quantity]} ({declared_unit})"
     name = str(ds.get("id1", "")).strip() or where.rsplit(": ", 1)[-1]
@@ -616,13 +648,24 @@ def read_csv(path: str) -> Recording:
     Returns
     -------
     Recording
+
+    Raises
+    ------
+    InputError
+        A bad header or unit, a line that is not numbers, a last line with no
+        line end (truncated), non-uniform time, or samples that are not
+        finite or beyond :data:`MAX_SAMPLE` (file and line named).
     """
     p = _source_file(path)
     try:
         with open(p, newline="", encoding="utf-8-sig") as fh:
-            rows = list(csv.reader(fh))
+            text = fh.read()
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"file {path}: cannot read file ({exc.__class__.__name__})") from None
+    rows = list(csv.reader(io.StringIO(text, newline="")))
+    if text and not text.endswith(("\n", "\r")) and len(rows) >= 2:
+        raise InputError(f"file {path}: line {len(rows)}: truncated: the last line has no line "
+                         "end (the file was cut short, perhaps inside a number)")
     if len(rows) < 2:
         raise InputError(f"file {path}: needs a header row and samples")
     where = f"file {path}: line 1"
@@ -666,14 +709,18 @@ def read_csv(path: str) -> Recording:
     if steps.size == 0 or not np.all(steps > 0):
         raise InputError(f"file {path}: time must increase")
     dt = float(np.mean(steps))
+    if not (math.isfinite(dt) and dt > 0):
+        raise InputError(f"file {path}: time step {dt:g} s must be finite and positive")
     worst = int(np.argmax(np.abs(steps - dt)))
     if abs(steps[worst] - dt) > 1e-6 * dt:
         raise InputError(f"file {path}: line {worst + 3}: time steps are not uniform "
                          f"({steps[worst]:.6g} s against {dt:.6g} s)")
     out = []
     for j, ((name, unit), parsed) in enumerate(zip(head[1:], units, strict=True), start=1):
-        data = values[:, j] * parsed.factor
-        _check_samples(data, f"file {path}: channel {name}")
+        with np.errstate(over="ignore"):
+            data = values[:, j] * parsed.factor
+        _check_samples(data, f"file {path}: channel {name}", UNITS[parsed.quantity],
+                       first_line=2)
         out.append(Channel(name, parsed.quantity, dt, data, f"file {path}: {name}", "csv header",
                            unit, parsed.factor))
     return Recording(str(path), tuple(out))
@@ -820,6 +867,13 @@ def read_manifest(path: str) -> Campaign:
     Returns
     -------
     Campaign
+
+    Raises
+    ------
+    InputError
+        Malformed TOML, no runs, a missing or unknown key (with the nearest
+        known one), a bad speed, test or quantity, a missing data file, or two
+        taxi runs at one speed (both runs named).
     """
     p = _source_file(path)
     try:
@@ -833,10 +887,15 @@ def read_manifest(path: str) -> Campaign:
         raise InputError(f"file {path}: no [[run]] entries")
     base = p.parent
     out = []
+    taxi_at: dict[float, int] = {}
     for i, r in enumerate(runs, start=1):
         where = f"file {path}: run {i}"
         if not isinstance(r, dict):
             raise InputError(f"{where}: must be a table")
+        unknown = next((k for k in r if k not in RUN_KEYS), None)
+        if unknown is not None:
+            raise InputError(f"{where}: unknown key '{unknown}'{suggest(unknown, RUN_KEYS)} "
+                             f"(keys: {', '.join(RUN_KEYS)})")
         for key in ("file", "channel", "speed_m_s"):
             if key not in r:
                 raise InputError(f"{where}: missing '{key}'")
@@ -856,6 +915,13 @@ def read_manifest(path: str) -> Campaign:
         if quantity is not None and quantity not in QUANTITIES:
             raise InputError(f"{where}: quantity = {quantity!r}: use displacement, velocity or "
                              "acceleration")
+        if test == "taxi":
+            if float(speed) in taxi_at:
+                raise InputError(f"file {path}: runs {taxi_at[float(speed)]} and {i} are both "
+                                 f"taxi runs at speed_m_s = {speed:g}: one taxi run per speed "
+                                 "(the summary has one row and one figure per speed; only "
+                                 "impact runs may repeat a speed)")
+            taxi_at[float(speed)] = i
         out.append(Run(str(file), str(r["channel"]), float(speed), str(r.get("notes", "")),
                        test, quantity))
     return Campaign(str(path), tuple(sorted(out, key=lambda r: r.speed_m_s)))

@@ -42,7 +42,7 @@ import numpy as np
 from shimmylab.errors import InputError
 from shimmylab.results import jsonable
 from shimmylab.testbench._checks import OptionError, band, choice, integer, number
-from shimmylab.testbench.files import MIN_SAMPLES, QUANTITIES, UNITS, Channel, Run
+from shimmylab.testbench.files import MIN_SAMPLES, QUANTITIES, UNITS, Channel, Run, _check_samples
 
 __all__ = ["Spectrum", "PowerSpectrum", "Peak", "PeakList", "SummaryRow", "CampaignSummary",
            "amplitude_spectrum", "psd", "find_peaks", "noise_floor", "campaign_summary",
@@ -196,6 +196,10 @@ def _highpass(freq: np.ndarray, given: float | None, integrated: bool) -> float 
 
 def _checks(channel: Channel, quantity: str | None, detrend: str) -> str:
     choice("detrend", detrend, DETRENDS)
+    # samples as the readers require them (a Channel made in code is not read): finite and
+    # within MAX_SAMPLE, so the spectra and PSDs stay finite
+    _check_samples(np.asarray(channel.data, dtype=float), channel.source or channel.name,
+                   UNITS[channel.quantity])
     return channel.quantity if quantity is None else choice("quantity", quantity, QUANTITIES)
 
 
