@@ -665,7 +665,8 @@ def read_csv(path: str) -> Recording:
     rows = list(csv.reader(io.StringIO(text, newline="")))
     if text and not text.endswith(("\n", "\r")) and len(rows) >= 2:
         raise InputError(f"file {path}: line {len(rows)}: truncated: the last line has no line "
-                         "end (the file was cut short, perhaps inside a number)")
+                         "end (the file was cut short, perhaps inside a number; if it is "
+                         "complete, end it with a line break)")
     if len(rows) < 2:
         raise InputError(f"file {path}: needs a header row and samples")
     where = f"file {path}: line 1"
