@@ -270,3 +270,20 @@ def test_testbench_does_not_import_plots():
     src = Path(__file__).resolve().parents[2] / "src" / "shimmylab" / "testbench"
     for path in src.glob("*.py"):
         assert "shimmylab.plots" not in path.read_text() and "matplotlib" not in path.read_text()
+
+
+@pytest.mark.parametrize("window", ["hann", "rect", "flattop"])
+@pytest.mark.parametrize("quantity", ["velocity", "acceleration"])
+def test_a_converted_spectrum_refines_its_peak_as_the_measured_one(window, quantity):
+    """A displacement tone exactly on a bin, as acceleration with the flat top, read
+    50.145 Hz (the refinement ran on the (2 pi f)^2-tilted bins); closed form: frequency f,
+    amplitude (2 pi f)^k A."""
+    f, a = 50.0, 1e-4
+    spec = amplitude_spectrum(tone(amplitude=a, freq=f), window=window, quantity=quantity)
+    (peak,) = find_peaks(spec, count=1)
+    base = find_peaks(amplitude_spectrum(tone(amplitude=a, freq=f), window=window), count=1)
+    k = {"velocity": 1, "acceleration": 2}[quantity]
+    assert peak.frequency_hz == pytest.approx(base.peaks[0].frequency_hz, abs=1e-9)
+    assert peak.frequency_hz == pytest.approx(f, abs=1e-6 if window != "flattop" else 1e-3)
+    assert peak.amplitude == pytest.approx((2 * np.pi * f) ** k * a,
+                                           rel=2e-3 if window != "flattop" else 1e-2)

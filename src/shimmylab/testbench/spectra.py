@@ -490,7 +490,10 @@ def find_peaks(spec: Spectrum, *, count: int = 5, prominence: float = 0.05,
     largest bins, in closed form for the Hann (``d = (2r - 1)/(r + 1)``) and
     rectangular (``d = r/(1 + r)``) windows, a log-parabola for the flat top;
     amplitude: the peak bin divided by the window's response at that offset.
-    Both are exact for a single tone away from 0 Hz and the Nyquist frequency.
+    Both are taken on the spectrum of the measured quantity (a converted
+    spectrum's ``(2 pi f)^k`` would tilt the window's shape) and converted at
+    the refined frequency: exact for a single tone away from 0 Hz and the
+    Nyquist frequency.
     The DC bin, the bins below the spectrum's high-pass and the band's edge
     bins are never peaks. Each peak carries the :func:`noise_floor` at its
     bin; with ``min_snr`` > 0 only peaks standing at least that factor above
@@ -537,12 +540,18 @@ def find_peaks(spec: Spectrum, *, count: int = 5, prominence: float = 0.05,
         loud = seg[seg >= min_snr * fl]
         top = float(loud.max()) if loud.size else float(seg.max())
         idx, props = sp_find_peaks(seg, prominence=prominence * top)
+        # refined on the spectrum of the measured quantity, where a tone has the window's own
+        # shape; a converted spectrum's (2 pi f)^k tilts it (a 50 Hz bin tone read 50.145 Hz
+        # as flat-top acceleration from displacement), then converted at the refined frequency
+        order = _ORDER[spec.quantity] - _ORDER.get(spec.measured, _ORDER[spec.quantity])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            measured = a / (2 * np.pi * f) ** order if order else a
         for j, prom in zip(idx, props["prominences"], strict=True):
             i = int(j) + first
-            delta = float(np.clip(_offset(a, i, spec.window), -0.5, 0.5))
-            pk = Peak(float(f[i] + delta * spec.resolution_hz),
-                      float(a[i] / _window_kernel(spec.window, delta)), float(prom), i,
-                      float(fl[j]))
+            delta = float(np.clip(_offset(measured, i, spec.window), -0.5, 0.5))
+            freq = float(f[i] + delta * spec.resolution_hz)
+            amp = measured[i] / _window_kernel(spec.window, delta) * (2 * np.pi * freq) ** order
+            pk = Peak(freq, float(amp), float(prom), i, float(fl[j]))
             (out if pk.amplitude >= min_snr * pk.noise_floor else noisy).append(pk)
         out = sorted(out, key=lambda p: -p.amplitude)[:count]  # by the refined amplitude
         smallest = out[-1].amplitude if out else 0.0
