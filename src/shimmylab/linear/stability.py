@@ -29,7 +29,6 @@ the stability just above ``vmin``.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, replace
@@ -48,6 +47,7 @@ from shimmylab.linear.eigen import (
 )
 from shimmylab.linear.hopf import criticality
 from shimmylab.models import Gear, PolyMatrix, load_source
+from shimmylab.results import Result
 
 __all__ = [
     "Crossing",
@@ -174,7 +174,7 @@ class Crossing:
 
 
 @dataclass(frozen=True)
-class CriticalSpeedResult:
+class CriticalSpeedResult(Result):
     """All stability-boundary crossings of one gear in a speed range.
 
     Attributes
@@ -220,10 +220,6 @@ class CriticalSpeedResult:
         d["speed_range_m_s"] = list(self.speed_range_m_s)
         return d
 
-    def to_json(self) -> str:
-        """One JSON object."""
-        return json.dumps(self.to_dict(), indent=2)
-
     #: units of the :meth:`to_pandas` columns ("" for text); the names carry them too
     _UNITS = {"speed_m_s": "m/s", "frequency_hz": "Hz", "direction": "", "kind": "",
               "slope_1_m": "1/m", "unstable_after": "1", "criticality": "",
@@ -267,12 +263,7 @@ class CriticalSpeedResult:
             ``critical_frequency_hz`` NaN if there is no critical speed,
             ``stable_at_vmin`` 0 or 1, ``model``, ``source``, ``method``, ``note``).
         """
-        import xarray as xr
-
-        ds = xr.Dataset.from_dataframe(self.to_pandas())
-        for name, unit in self._UNITS.items():
-            if unit:
-                ds[name].attrs["units"] = unit
+        ds = _frame_dataset(self.to_pandas(), self._UNITS)
         nan = float("nan")
         ds.attrs = {"model": self.model, "source": self.source, "method": self.method,
                     "note": self.note, "vmin_m_s": self.speed_range_m_s[0],
@@ -285,8 +276,19 @@ class CriticalSpeedResult:
         return ds
 
 
+def _frame_dataset(frame: Any, units: Mapping[str, str]) -> Any:
+    """``frame`` (a result's ``to_pandas``) as an xarray Dataset, each column with its unit."""
+    import xarray as xr
+
+    ds = xr.Dataset.from_dataframe(frame)
+    for name, unit in units.items():
+        if unit and name in ds:
+            ds[name].attrs["units"] = unit
+    return ds
+
+
 @dataclass(frozen=True)
-class EigenResult:
+class EigenResult(Result):
     """Eigenvalues at one speed, one row per mode.
 
     A mode is a real eigenvalue or a complex-conjugate pair (listed once, with
@@ -354,16 +356,6 @@ class EigenResult:
             ],
         }
 
-    def to_json(self, indent: int | None = 2) -> str:
-        """:meth:`to_dict` as one JSON object (``shimmylab eig --json`` adds model and source).
-
-        Parameters
-        ----------
-        indent : int, optional
-            Indentation of the JSON text (None: one line).
-        """
-        return json.dumps(self.to_dict(), indent=indent)
-
     #: units of the :meth:`to_pandas` columns ("" for text); the names carry them too
     _UNITS = {"real_1_s": "1/s", "imag_rad_s": "rad/s", "frequency_hz": "Hz",
               "damping_ratio": "1", "label": "", "dominant": ""}
@@ -408,12 +400,7 @@ class EigenResult:
             back), each with its ``units`` attribute; attributes ``speed_m_s``,
             ``axis_tol_1_s``, ``verdict``, ``stable`` (0 or 1).
         """
-        import xarray as xr
-
-        ds = xr.Dataset.from_dataframe(self.to_pandas())
-        for name, unit in self._UNITS.items():
-            if unit and name in ds:
-                ds[name].attrs["units"] = unit
+        ds = _frame_dataset(self.to_pandas(), self._UNITS)
         ds.attrs = {"speed_m_s": self.speed_m_s, "axis_tol_1_s": self.axis_tol_1_s,
                     "verdict": self.verdict, "stable": int(self.stable)}
         return ds
