@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import json
 import os
-import threading
 
 import numpy as np
 import pytest
 import pyuff
+from promptly import returns_promptly
 
 from shimmylab import InputError
 from shimmylab.cli import run
@@ -225,19 +225,7 @@ def test_uff_second_record_cut_short_is_refused(tmp_path):
 
 # ----------------------------------------------------------------- sources
 def _returns_promptly(fn):
-    box = {}
-
-    def target():
-        try:
-            fn()
-        except Exception as exc:  # noqa: BLE001 - the test inspects it
-            box["error"] = exc
-
-    th = threading.Thread(target=target, daemon=True)
-    th.start()
-    th.join(10)
-    assert not th.is_alive(), "blocked on the source"
-    return box.get("error")
+    return returns_promptly(fn, 10, "blocked on the source")
 
 
 @pytest.mark.parametrize("name", ["f.csv", "f.uff", "f.toml"])

@@ -3,10 +3,9 @@ manifest typos and repeated taxi speeds, and records that would hang the mode fi
 
 from __future__ import annotations
 
-import threading
-
 import numpy as np
 import pytest
+from promptly import returns_promptly
 
 from shimmylab import InputError
 from shimmylab.cli import run
@@ -35,20 +34,6 @@ def decay(n=2000, fs=1000.0, freq=12.0, zeta=0.02, noise=0.0):
                    x + noise * np.random.default_rng(0).standard_normal(n), source="decay")
 
 
-def _promptly(fn, seconds=20.0):
-    box = {}
-
-    def target():
-        try:
-            fn()
-        except Exception as exc:  # noqa: BLE001 - the test inspects it
-            box["error"] = exc
-
-    th = threading.Thread(target=target, daemon=True)
-    th.start()
-    th.join(seconds)
-    assert not th.is_alive(), f"still running after {seconds} s"
-    return box.get("error")
 
 
 # ----------------------------------------------------------------- truncated CSV
@@ -156,7 +141,7 @@ def test_a_spike_at_the_end_of_a_decay_is_refused_not_hung():
     LAPACK's least squares hung on the inf values."""
     ch = decay(n=618, fs=2000.0, zeta=0.05, noise=1e-8)   # as the rig's run cut short
     ch.data[-1] = 1.0465
-    err = _promptly(lambda: identify_modes(ch, order=8))
+    err = returns_promptly(lambda: identify_modes(ch, order=8), 20.0, "identify_modes")
     assert isinstance(err, InputError), err
     assert str(err).startswith("decay: a pole grows") and "not a free decay" in str(err)
     # the clean decay is identified: the pole of 12 Hz, 2 % damping (damped frequency)
