@@ -297,7 +297,7 @@ def output_run() -> Iterator[OutputRun]:
         _RUN.reset(token)
 
 
-def after_outputs(callback: Callable[[], Any], *, output: str | os.PathLike,
+def after_outputs(callback: Callable[[], Any], *, output: str | os.PathLike | None,
                   keeps: str | None = None) -> None:
     """Call ``callback`` once ``output`` is in place: now, or at the end of the run.
 
@@ -305,11 +305,13 @@ def after_outputs(callback: Callable[[], Any], *, output: str | os.PathLike,
     run's other outputs (:meth:`OutputRun.commit`) defers the callback until
     they are all in place; it is not called if the run fails. Otherwise (no
     run, or ``output`` not waiting: a refused run) it is called now.
+    ``output=None``: inside a run, deferred until the outputs the run writes
+    later are all in place (a chunk store kept until then); outside one, now.
     ``keeps``: the path that the callback removes (a chunk store); if the run
     fails it is kept and the error message says so.
     """
     run = _RUN.get()
-    if run is None or _key(output) not in run.pending:
+    if run is None or (output is not None and _key(output) not in run.pending):
         callback()
     else:
         run.after.append((callback, keeps))

@@ -130,3 +130,33 @@ def test_a_killed_run_resumes_to_the_same_result(spec, tmp_path, capsys):
         np.testing.assert_array_equal(ds.critical_speed.values,
                                       ref.dataset.critical_speed.values)
     assert not store.exists()
+
+
+@pytest.mark.parametrize("argv, stage", [
+    (["uncertainty", "--samples", "1024"], "montecarlo"),
+    (["sensitivity", "--method", "morris", "--samples", "8"], "morris"),
+])
+def test_an_output_that_cannot_be_written_keeps_the_chunks(spec, tmp_path, capsys,
+                                                           monkeypatch, argv, stage):
+    """A failing last output (a full disk) loses no chunk: the same command resumes."""
+    import shimmylab.cli.uncertainty as cu
+    from shimmylab._io import WriteError
+
+    out = tmp_path / "r"
+    cmd = [*argv, "--spec", str(spec), "--chunk-size", "256", "--out", str(out)]
+    write_md = cu._write_md
+
+    def full(path, text):
+        raise WriteError(f"{path}: cannot write (no space left on device); nothing was written")
+
+    monkeypatch.setattr(cu, "_write_md", full)
+    assert run(cmd) == 2
+    err = capsys.readouterr().err
+    store = Path(f"{out}.partial")
+    chunks = sorted((store / f"{stage}.partial").glob("chunk-*.npz"))
+    assert chunks and "the same command resumes" in err and not out.exists()
+    monkeypatch.setattr(cu, "_write_md", write_md)
+    assert run(cmd) == 0
+    cap = capsys.readouterr()
+    assert f"resuming: {len(chunks)} of {len(chunks)} chunks already done" in cap.err
+    assert (out / "summary.md").exists() and not store.exists()

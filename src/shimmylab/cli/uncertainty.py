@@ -69,7 +69,14 @@ def _prepare(out: str | None, spec: str | None) -> Path:
 
 @contextlib.contextmanager
 def _store(store: Path) -> Iterator[Path]:
-    """The chunk store of a run; removed when done, and when a refused run leaves it empty."""
+    """The chunk store of a run; removed when a refused run leaves it empty.
+
+    A completed run keeps it until the command's outputs are all in place: an
+    output that cannot be written (a full disk) leaves the chunks, the error says
+    so, and the same command resumes.
+    """
+    from shimmylab._io import after_outputs
+
     fresh = not store.exists()
     try:
         yield store
@@ -77,7 +84,8 @@ def _store(store: Path) -> Iterator[Path]:
         if fresh and store.is_dir() and not any(store.rglob("chunk-*.npz")):
             shutil.rmtree(store, ignore_errors=True)
         raise
-    shutil.rmtree(store, ignore_errors=True)
+    after_outputs(lambda: shutil.rmtree(store, ignore_errors=True), output=None,
+                  keeps=str(store))
 
 
 def _write_md(path: Path, text: str) -> None:
