@@ -549,11 +549,11 @@ def output_rows(t_end: float, dt: float) -> int:
     ratio = t_end / dt
     if ratio >= MAX_ROWS:
         raise InputError(f"t_end/dt: {ratio + 1:.3g} output rows (limit {MAX_ROWS}); "
-                         "shorten the run or raise --dt")
+                         "shorten the run or lengthen the output interval")
     rows = int(ratio) + 1
     if rows < 2:
-        raise InputError(f"t_end: {t_end:g} s is shorter than one output interval "
-                         f"(--dt {dt:g} s)")
+        raise InputError(f"t_end/dt: the duration {t_end:g} s is shorter than one output "
+                         f"interval, {dt:g} s")
     return rows
 
 

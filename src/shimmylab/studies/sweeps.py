@@ -506,7 +506,7 @@ def run_chunks(func: Callable[[dict], dict[str, np.ndarray]], tasks: Sequence[di
                 same = False
             if not same:
                 raise InputError(f"{partial}: holds partial results of a different run; "
-                                 "delete it or choose another --out")
+                                 "delete it or write to another output file")
             for i in range(len(tasks)):
                 loaded = _load_chunk(partial / f"chunk-{i:06d}.npz", tasks, i)
                 if loaded is not None:
