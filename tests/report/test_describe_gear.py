@@ -34,10 +34,11 @@ def test_values_the_strut_rule_moved_are_not_called_given(capsys):
     assert load_source("xiao2025-table1").moved_by_rules() == {}
 
 
-def test_two_rules_in_force_are_named_as_such_not_as_the_one_that_moved(monkeypatch):
+def test_a_second_rule_in_force_is_not_named_for_what_the_strut_rule_moved(monkeypatch):
     """``moved_by_rules`` named every rule in force as the one that moved each value: right
-    for xiao2025's one rule, wrong for two. The model API does not say which rule writes
-    what, so with two rules the note says "the rules in force (...)", not "rule ..."."""
+    for xiao2025's one rule, wrong for two. A rule declares what it writes
+    (``Model.rule_writes``): with a second rule in force, the strut coefficients are still
+    put down to the strut rule alone, in the table as in the note."""
     gear = load_source("xiao2025-table1", sets=["Lg=1.0"])
     one = gear.moved_by_rules()
     assert all(e["rule"] == ["strut"] and "rules in force" not in e["note"]
@@ -49,13 +50,10 @@ def test_two_rules_in_force_are_named_as_such_not_as_the_one_that_moved(monkeypa
     assert list(gear.rules()) == ["strut", "tire"]
     two = gear.moved_by_rules()
     base = load_source("xiao2025-table1").values()
-    # the values and triggers are those of dependent_values (unchanged); only the naming differs
-    assert {k: (e["source_value"], e["from"]) for k, e in two.items()} == \
-        {k: (e["source_value"], e["from"]) for k, e in one.items()}
+    assert two == one
     rows = {r.name: r for r in describe_gear(gear).parameters}
     for k, e in two.items():
-        assert e["rule"] == ["strut", "tire"]
-        assert e["note"] == (f"moved by the rules in force (strut = geometry, tire = linear) "
-                             f"from Lg; xiao2025-table1 gives {base[k]:.6g}")
+        assert e["note"] == f"moved by rule strut = geometry from Lg; xiao2025-table1 gives " \
+                            f"{base[k]:.6g}"
         assert f"{rows[k].provenance}: {rows[k].note}" == \
-            f"moved by rule: {e['note'].removeprefix('moved by ')}"
+            f"moved by rule: strut = geometry from Lg; xiao2025-table1 gives {base[k]:.6g}"

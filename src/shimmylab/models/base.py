@@ -320,6 +320,8 @@ class Model(ABC):
     * ``options`` maps each option to its allowed values (the first is the
       default); ``needs[(option, value)]`` lists the optional parameters the
       equations use under that option.
+    * ``rule_writes`` (optional) maps rule names (those :meth:`rules` gives)
+      to tuples of declared parameters.
     * ``equations(options)``, for every combination of options, returns a
       :class:`SymbolicSystem` with the states of ``state_names`` in order, a
       square n x n mass matrix that depends on quantities only and is regular,
@@ -359,6 +361,11 @@ class Model(ABC):
     #: damper-sizing study (``design damper``) may scan; the first is its default; ():
     #: none (the study refuses the model)
     damping_parameters: ClassVar[tuple[str, ...]] = ()
+    #: each rule of :meth:`rules` (by its name) -> the parameters that rule may write in
+    #: :meth:`dependent_values`: which rule moved a value (:meth:`Gear.moved_by_rules
+    #: <shimmylab.models.sources.Gear.moved_by_rules>`); a rule not declared here may
+    #: have written any parameter
+    rule_writes: ClassVar[dict[str, tuple[str, ...]]] = {}
 
     @abstractmethod
     def quantities(self, p: Mapping[str, Any]) -> dict[str, Any]:
@@ -422,6 +429,13 @@ class Model(ABC):
 
     def rules(self, p: Mapping[str, Any], options: Mapping[str, str]) -> dict[str, str]:
         """The rules of :meth:`dependent_values` in force: name -> one line (default none).
+
+        A model declares its rules in three parts: :meth:`dependent_values`
+        applies them (all at once), this method names those in force and says
+        each in one line, starting with its setting (``"strut = geometry: Ks,
+        Cs, Ktheta, Ctheta follow Lg and d ..."``), and :attr:`rule_writes`
+        gives, by the same names, the parameters each rule may write, so that
+        a moved value is put down to the rule that moved it.
 
         Parameters
         ----------

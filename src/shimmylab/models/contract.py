@@ -19,7 +19,8 @@ The contract (also in the :class:`Model` docstring and ``docs/extending.md``):
    model without one must declare it.
 4. ``options`` maps names to non-empty tuples of strings (the first is the
    default); ``needs`` refers only to declared options, values and parameters;
-   ``damping_parameters`` (optional) names parameters.
+   ``damping_parameters`` (optional) names parameters; ``rule_writes``
+   (optional) maps rule names to tuples of parameter names.
 5. For every combination of options, ``equations()`` returns a
    :class:`SymbolicSystem` whose states are ``state_names`` in order, whose
    mass matrix is square (n x n), free of the states and of the speed, and
@@ -167,6 +168,7 @@ def _check_declarations(model: Any) -> None:
         if d not in params.names():
             raise InputError(f"{label}: damping_parameters names '{d}', which is not a"
                              f" parameter{suggest(d, params.names())}")
+    _check_rule_writes(model, params)
     lo_hi = getattr(model, "speed_range", (0.0, 200.0))
     try:
         lo, hi = (float(v) for v in lo_hi)
@@ -188,6 +190,23 @@ def _check_coordinates(model: Any, names: tuple[str, ...]) -> None:
     if shimmy_state(model) is None:
         raise InputError(f"{label}: declare shimmy_state, the state whose amplitude is the"
                          " shimmy amplitude (no state has the unit 'rad')")
+
+
+def _check_rule_writes(model: Any, params: type[ParameterSet]) -> None:
+    label = _label(model)
+    writes = getattr(model, "rule_writes", {})
+    if not isinstance(writes, Mapping):
+        raise InputError(f"{label}: 'rule_writes' must map rule names to tuples of parameter"
+                         f" names (got {writes!r})")
+    for rule, names in writes.items():
+        if (not isinstance(rule, str) or not rule or not isinstance(names, tuple | list)
+                or not all(isinstance(n, str) for n in names)):
+            raise InputError(f"{label}: rule_writes[{rule!r}] must be a tuple of parameter"
+                             f" names (got {names!r})")
+        for n in names:
+            if n not in params.names():
+                raise InputError(f"{label}: rule_writes[{rule!r}] names '{n}', which is not a"
+                                 f" parameter{suggest(n, params.names())}")
 
 
 def _check_options(model: Any, params: type[ParameterSet]) -> None:

@@ -169,23 +169,24 @@ class Gear:
         options (a gear whose source cannot be read again, one built from text,
         reports none).
 
-        Which rule moved a value: the model API (:meth:`Model.dependent_values
-        <shimmylab.models.base.Model.dependent_values>` applies all its rules at
-        once, :meth:`Model.rules <shimmylab.models.base.Model.rules>` names them
-        without the parameters each writes) does not say. So ``"rule"`` lists
-        the rules in force, not the one that moved the value: with one rule in
-        force (xiao2025's ``strut``) that is the rule; with several, the note
-        says "by the rules in force (...)" and does not pick one.
+        Which rule moved a value: the rule in force (:meth:`rules`) whose
+        declared parameters (:attr:`Model.rule_writes
+        <shimmylab.models.base.Model.rule_writes>`) include it. Where no rule in
+        force declares it (a model without ``rule_writes``), the rules in force
+        that declare nothing are the candidates: the note says "rule ..." for
+        one, "the rules in force (...)" for several, not picking one; where
+        every rule declares and none names it, every rule in force.
 
         Returns
         -------
         dict
             name -> ``{"source_value": float, "rule": [rule names], "from": [names],
-            "note": str}``: the source's own value, the rules in force
-            (:meth:`rules`; see above), the overridden parameters whose change
-            alone moves it, and that in words (``moved by rule strut = geometry
-            from Lg; xiao2025-table1 gives 130600``; with two rules ``moved by the
-            rules in force (strut = geometry, tire = linear) from Lg; ...``).
+            "note": str}``: the source's own value, the rule that moved it (see
+            above: one name, or the candidates where the model does not say),
+            the overridden parameters whose change alone moves it, and that in
+            words (``moved by rule strut = geometry from Lg; xiao2025-table1 gives
+            130600``; candidates: ``moved by the rules in force (strut =
+            geometry, tire = linear) from Lg; ...``).
         """
         if not self.overrides:
             return {}
@@ -204,18 +205,20 @@ class Gear:
             for k in moved:
                 if alone.get(k) != base.get(k):
                     triggers[k].append(name)
-        rules = self.rules()
-        # a rule's line starts with its setting ("strut = geometry: ..."); which of several
-        # rules moved a value is not known (the docstring), so all of them are named as such
-        settings = ", ".join(text.split(":")[0] for text in rules.values())
-        named = ("the model's rules" if not rules else f"rule {settings}" if len(rules) == 1
-                 else f"the rules in force ({settings})")
+        rules, writes = self.rules(), self.model.rule_writes
+        # the rule that moved k: the one declaring it; else those that declare nothing
+        movers = {k: [r for r in rules if k in writes.get(r, ())]
+                  or [r for r in rules if r not in writes] or list(rules) for k in moved}
 
         def note(k: str) -> str:
+            # a rule's line starts with its setting ("strut = geometry: ...")
+            settings = ", ".join(rules[r].split(":")[0] for r in movers[k])
+            named = ("the model's rules" if not movers[k] else f"rule {settings}"
+                     if len(movers[k]) == 1 else f"the rules in force ({settings})")
             after = f" from {', '.join(triggers[k])}" if triggers[k] else ""
             return f"moved by {named}{after}; {self.source} gives {base[k]:.6g}"
 
-        return {k: {"source_value": base.get(k), "rule": list(rules), "from": triggers[k],
+        return {k: {"source_value": base.get(k), "rule": movers[k], "from": triggers[k],
                     "note": note(k)} for k in moved}
 
     def with_values(self, **values: float) -> Gear:

@@ -246,6 +246,8 @@ class Xiao2025(Model):
     needs: ClassVar[dict[tuple[str, str], tuple[str, ...]]] = {
         ("force", "saturated"): ("Fmax",), ("damper", "quadratic"): ("Cq",),
         ("damper", "coulomb"): ("Tc",), ("damper", "freeplay"): ("b",)}
+    #: the strut rule (the one rule of :meth:`rules`) moves the strut coefficients only
+    rule_writes: ClassVar[dict[str, tuple[str, ...]]] = {"strut": STRUT_COEFFICIENTS}
 
     def mode_scales(self, p: Mapping[str, Any]) -> dict[str, tuple[float, float]]:
         """(m, Ks1) of the strut's bending (eq. 2), (I, Ktheta) of torsion, (0, KDelta)."""

@@ -165,7 +165,8 @@ def describe_gear(gear: Gear) -> GearDescription:
             prov, note = SET, ""
         elif name in moved:
             # "moved by rule: strut = geometry from Lg; ... gives ..." as the table shows it
-            # ("... by the rules in force (...) from Lg" where several rules are in force)
+            # ("... by the rules in force (...) from Lg" where the model does not say which
+            # of several rules writes it: Model.rule_writes)
             prov, note = MOVED, moved[name]["note"].removeprefix("moved by rule ") \
                 .removeprefix("moved by ")
         elif name in gear.assumed:
