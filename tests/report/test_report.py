@@ -314,8 +314,8 @@ def _no_work(*_args, **_kwargs):
     (["--points", "2"], "error: --points: at least 3 (got 2)\n"),
     (["--map-speeds", "0"], "error: --map-speeds: at least 3 (got 0)\n"),
     (["--points", "100000", "--map-speeds", "100000"],
-     "error: --points/--map-speeds: 100000 x 100000 = 10,000,000,000 points per stability map "
-     "exceed the limit of 10,000,000 (MAX_POINTS); use fewer points\n"),
+     "error: --points/--map-speeds: 10,000,000,000 points (about 960 GB of results) exceed the "
+     "limit of 10,000,000 points (MAX_POINTS); use fewer points\n"),
 ])
 def test_grid_sizes_refused_before_any_work(args, message, tmp_path, monkeypatch):
     """--points and --map-speeds are checked first: no stage line, one error line, nothing
@@ -384,8 +384,10 @@ def test_library_grid_sizes_name_the_parameters():
 
     gear = load_source("xiao2025-table1")
     for kwargs, message in [({"points": 2}, "^points: at least 3 \\(got 2\\)$"),
-                            ({"map_speeds": 5.5}, "^map_speeds: at least 3 \\(got 5.5\\)$"),
-                            ({"points": True}, "^points: at least 3 \\(got True\\)$")]:
+                            ({"map_speeds": 5.5},
+                             "^map_speeds: must be an integer of at least 3 \\(got 5.5\\)$"),
+                            ({"points": True},
+                             "^points: must be an integer of at least 3 \\(got True\\)$")]:
         with pytest.raises(sl.InputError, match=message):
             build_report(gear, **kwargs)
 

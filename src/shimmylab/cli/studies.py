@@ -493,19 +493,21 @@ def study_cmd(source: SourceArg = None,
     if not out:
         raise InputError("--out: an output folder is required")
     from shimmylab._io import check_writable
-    from shimmylab.studies.sweeps import check_size
+    from shimmylab.studies.oneparam import check_study_grid
 
     folder = Path(out)
     check_writable("--out", out, folder=True)
-    # the largest pieces: a map of points x map-speeds, or the points of one axis
-    check_size(max(points, 1) * (1 if no_maps else max(map_speeds, 1)),
-               what="--points/--map-speeds", allow_large=allow_large)
+    # the library's rule for the grid sizes (run_study's), before the gear is loaded
+    grid_flags = {"points/map_speeds": "--points/--map-speeds", "points": "--points",
+                  "map_speeds": "--map-speeds"}
+    with flags(grid_flags):
+        check_study_grid(points, map_speeds, maps=not no_maps, allow_large=allow_large)
     gear = _gear(source, set_, tire, option)
     with progress_bar(quiet) as progress:
-        with flags({"points": "--points", "map_speeds": "--map-speeds"}), \
-                executor(scheduler=scheduler, workers=workers) as runner:
+        with flags(grid_flags), executor(scheduler=scheduler, workers=workers) as runner:
             result = run_study(gear, vmin=vmin, vmax=vmax, points=points, maps=not no_maps,
-                               map_speeds=map_speeds, runner=runner, progress=progress)
+                               map_speeds=map_speeds, runner=runner, progress=progress,
+                               allow_large=allow_large)
         # every file into a staging folder first, moved into --out only when all are
         # complete: a full disk leaves no part-written study
         with atomic_folder(folder) as stage:

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import io
 import math
-import numbers
 import shlex
 import time
 from collections.abc import Callable, Sequence
@@ -55,8 +54,7 @@ from shimmylab.studies.design import (
     maximum_strut,
     minimum_damper,
 )
-from shimmylab.studies.oneparam import StudySummary, run_study
-from shimmylab.studies.sweeps import MAX_POINTS, check_size
+from shimmylab.studies.oneparam import StudySummary, check_study_grid, run_study
 from shimmylab.studies.uncertainty import MonteCarloResult, load_spec, monte_carlo
 
 __all__ = ["EmbeddedFigure", "TimeHistory", "MapSummary", "ReportSettings", "Report",
@@ -369,26 +367,17 @@ def build_report(gear: Gear, *, required: float | None = None, uncertainty: str 
     InputError
         A required speed that is not a positive number, a bad uncertainty spec
         (or a required speed above the top of its speed range), bad grid sizes
-        (``points``, ``map_speeds``: integers of at least 3, a map within
-        :data:`shimmylab.studies.sweeps.MAX_POINTS`), a ``t_end`` the time histories
-        cannot use (shorter than their output interval, or a million intervals or more):
-        all before any stage starts.
+        (``points``, ``map_speeds``: :func:`shimmylab.studies.oneparam.check_study_grid`,
+        with no ``allow_large``: a map within :data:`shimmylab.studies.sweeps.MAX_POINTS`),
+        a ``t_end`` the time histories cannot use (shorter than their output interval,
+        or a million intervals or more): all before any stage starts.
     """
     if required is not None and not (math.isfinite(required) and required > 0):
         raise InputError(f"required: must be a positive speed in m/s (got {required})")
     if not (math.isfinite(t_end) and t_end > 0):
         raise InputError(f"t_end: must be a positive duration in s (got {t_end})")
-    for name, count in (("points", points), ("map_speeds", map_speeds)):  # as run_study's
-        if isinstance(count, bool) or not isinstance(count, numbers.Integral) or count < 3:
-            raise InputError(f"{name}: at least 3 (got {count})")
-    # the largest piece, as shimmylab study: a map of points x map-speeds (the report has no
-    # --allow-large: MAX_POINTS binds), and the memory its results need
-    size = int(points) * int(map_speeds)
-    if size > MAX_POINTS:
-        raise InputError(f"points/map_speeds: {points} x {map_speeds} = {size:,} points per "
-                         f"stability map exceed the limit of {MAX_POINTS:,} (MAX_POINTS); use "
-                         "fewer points")
-    check_size(size, what="points/map_speeds", allow_large=True)
+    # run_study's rule; the report has no --allow-large: MAX_POINTS binds
+    check_study_grid(points, map_speeds, maps=True, allow_large=False, liftable=False)
     start = time.perf_counter()
     spec = load_spec(uncertainty, gear) if uncertainty is not None else None
     if spec is not None and required is not None:  # refused before any work, not after

@@ -20,6 +20,7 @@ so that the study passes exactly through the given gear); under ``given`` only
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -40,6 +41,7 @@ from shimmylab.studies.sweeps import (
     CRITICAL_ATTRS,
     GridAxis,
     base_attrs,
+    check_size,
     chunk_tasks,
     critical_task,
     parameter_attrs,
@@ -49,7 +51,7 @@ from shimmylab.studies.sweeps import (
 __all__ = ["StudyAxis", "study_axes", "map_axes", "rule_attrs", "one_parameter", "Sensitivity",
            "sensitivity", "StudyRow", "summary_table", "curve_effect", "coverage", "Extreme",
            "curve_extremes", "refine_extreme", "axis_critical_speed",
-           "StudySummary", "StudyResult", "run_study", "study_maps"]
+           "StudySummary", "StudyResult", "check_study_grid", "run_study", "study_maps"]
 
 
 @dataclass(frozen=True)
@@ -757,9 +759,51 @@ class StudyResult(Result):
         return self.summary.to_dict()
 
 
+def check_study_grid(points: int, map_speeds: int, *, maps: bool = True,
+                     allow_large: bool = False, liftable: bool = True) -> None:
+    """Refuse, before any work, the grid sizes of a study (:func:`run_study`).
+
+    The one rule for ``points`` and ``map_speeds`` wherever a study is asked
+    for (:func:`run_study`, ``shimmylab study``, the report): each an integer
+    (not a bool, not a float such as ``11.0``) of at least 3, and the largest
+    piece, a map of ``points x map_speeds`` (``points`` alone without maps),
+    within the size limits of :func:`shimmylab.studies.sweeps.check_size`.
+
+    Parameters
+    ----------
+    points : int
+        Points per study axis.
+    map_speeds : int
+        Speeds per map (checked even without maps: a bad value is refused, not ignored).
+    maps : bool
+        Whether the maps are drawn (they set the largest piece).
+    allow_large : bool
+        Lift :data:`shimmylab.studies.sweeps.MAX_POINTS` (``--allow-large``); the
+        memory the results need must still be available.
+    liftable : bool
+        Whether the caller offers ``allow_large`` (the report does not: the
+        refusal then does not suggest it).
+
+    Raises
+    ------
+    InputError
+        Naming the argument: ``points: at least 3 (got 2)``, ``map_speeds: must be an
+        integer of at least 3 (got 5.5)``, ``points/map_speeds: ... points ... exceed
+        the limit ...``.
+    """
+    for name, count in (("points", points), ("map_speeds", map_speeds)):
+        if isinstance(count, bool) or not isinstance(count, numbers.Integral):
+            raise InputError(f"{name}: must be an integer of at least 3 (got {count!r})")
+        if count < 3:
+            raise InputError(f"{name}: at least 3 (got {count})")
+    size = int(points) * (int(map_speeds) if maps else 1)
+    check_size(size, what="points/map_speeds" if maps else "points", allow_large=allow_large,
+               liftable=liftable)
+
+
 def run_study(gear: Gear, *, vmin: float | None = None, vmax: float | None = None,
               points: int = 61, maps: bool = True, map_speeds: int = 201, runner: Any = None,
-              progress: Progress | None = None) -> StudyResult:
+              progress: Progress | None = None, allow_large: bool = False) -> StudyResult:
     """The paper's parameter study in one call: every axis, the summary, the maps.
 
     Parameters
@@ -769,25 +813,30 @@ def run_study(gear: Gear, *, vmin: float | None = None, vmax: float | None = Non
     vmin, vmax : float, optional
         Speed range [m/s] (default: the model's range).
     points : int
-        Points per axis (>= 3; 61 puts Table 1 on the grid).
+        Points per axis (an integer >= 3; 61 puts Table 1 on the grid).
     maps : bool
         Also compute the (V, axis) stability maps of the model's map axes.
     map_speeds : int
-        Speeds per map (>= 3).
+        Speeds per map (an integer >= 3).
     runner : optional
         From :func:`shimmylab.studies.sweeps.executor` (dask or in-process).
     progress : callable, optional
         ``progress(stage, done, total)``: the axes studied, then the maps drawn
         (:data:`shimmylab._io.Progress`).
+    allow_large : bool
+        Run maps of more than :data:`shimmylab.studies.sweeps.MAX_POINTS` points
+        (``points x map_speeds``; ``--allow-large``).
 
     Returns
     -------
     StudyResult
+
+    Raises
+    ------
+    InputError
+        Bad grid sizes (:func:`check_study_grid`) or speed range, before any work.
     """
-    if points < 3:
-        raise InputError(f"points: at least 3 (got {points})")
-    if map_speeds < 3:
-        raise InputError(f"map_speeds: at least 3 (got {map_speeds})")
+    check_study_grid(points, map_speeds, maps=maps, allow_large=allow_large)
     vmin, vmax = speed_range(gear, vmin, vmax)
     axes = study_axes(gear, count=points)
     studies = []
@@ -799,12 +848,14 @@ def run_study(gear: Gear, *, vmin: float | None = None, vmax: float | None = Non
     summary = StudySummary(title=gear.title, source=gear.source, model=gear.model.name,
                            speed_range_m_s=(vmin, vmax), rows=rows, rules=gear.rules())
     drawn = study_maps(gear, map_axes(gear, axes, rows), vmin=vmin, vmax=vmax,
-                       speeds=map_speeds, runner=runner, progress=progress) if maps else []
+                       speeds=map_speeds, runner=runner, progress=progress,
+                       allow_large=allow_large) if maps else []
     return StudyResult(axes=axes, studies=studies, summary=summary, maps=drawn)
 
 
 def study_maps(gear: Gear, axes: Sequence[StudyAxis], *, vmin: float, vmax: float,
-               speeds: int = 201, runner: Any = None, progress: Progress | None = None):
+               speeds: int = 201, runner: Any = None, progress: Progress | None = None,
+               allow_large: bool = False):
     """(V, axis) stability maps and their continued boundaries, per axis.
 
     ``progress(stage, done, total)`` (optional) is told the maps done.
@@ -823,6 +874,8 @@ def study_maps(gear: Gear, axes: Sequence[StudyAxis], *, vmin: float, vmax: floa
         Where the chunks run (:func:`shimmylab.studies.sweeps.executor`); default in-process.
     progress : callable, optional
         ``progress(stage, done, total)``, told the maps done.
+    allow_large : bool
+        Lift :data:`shimmylab.studies.sweeps.MAX_POINTS` for each map (``--allow-large``).
 
     Returns
     -------
@@ -837,7 +890,8 @@ def study_maps(gear: Gear, axes: Sequence[StudyAxis], *, vmin: float, vmax: floa
         v = GridAxis(SPEED, vmin, vmax, speeds)
         grid = GridAxis(axis.name, axis.start, axis.stop, axis.count)
         mapper = axis.mapper(gear)
-        ds = stability_map(gear, [v, grid], mapper=mapper, runner=runner)
+        ds = stability_map(gear, [v, grid], mapper=mapper, runner=runner,
+                           allow_large=allow_large)
         # the curves with l1 and criticality and their HH/GH/ZH points, as every other
         # map's (hopf_curves)
         boundary = hopf_curves(gear, v, grid, grid=ds, mapper=mapper)

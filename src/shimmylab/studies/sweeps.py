@@ -200,7 +200,7 @@ def available_memory() -> float:
 
 
 def check_size(points: int, *, what: str = "axes", allow_large: bool = False,
-               per_point: float = RESULT_BYTES_PER_POINT) -> None:
+               per_point: float = RESULT_BYTES_PER_POINT, liftable: bool = True) -> None:
     """Refuse, before any allocation, a request too large for the stated limits.
 
     Parameters
@@ -214,12 +214,16 @@ def check_size(points: int, *, what: str = "axes", allow_large: bool = False,
         need must still be available.
     per_point : float
         Bytes of results per point (:data:`RESULT_BYTES_PER_POINT`).
+    liftable : bool
+        Whether the caller offers ``allow_large``: if not (the report), the
+        refusal does not suggest it.
     """
     need = float(points) * per_point
     if points > MAX_POINTS and not allow_large:
+        lift = ", or pass allow_large=True (--allow-large) to run it anyway" if liftable else ""
         raise InputError(f"{what}: {points:,} points (about {_fmt_bytes(need)} of results) "
                          f"exceed the limit of {MAX_POINTS:,} points (MAX_POINTS); use fewer "
-                         "points, or pass allow_large=True (--allow-large) to run it anyway")
+                         f"points{lift}")
     avail = available_memory()
     if need > avail:
         raise InputError(f"{what}: {points:,} points need about {_fmt_bytes(need)} of memory "
