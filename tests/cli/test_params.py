@@ -359,3 +359,51 @@ def test_check_reports_values_beyond_double_precision_as_critical_refuses_them(
     # one problem, on the line of the parameter it names, with critical's own words
     assert err == f"error: {path}:{_line(path.read_text(), f'{name} = ')}: {refusal}"
     assert f"{name} = {float(value):g}: " in err
+
+
+def test_check_takes_the_speed_range_critical_will_run(capsys, tmp_path):
+    """--vmin/--vmax: the precision is checked up to the speeds asked for. A relaxation
+    length of 1e-139 m keeps every |A_k V^k| below MAX_ENTRY over the default range but not
+    up to 1e12 m/s: params check passed it, then `critical --vmax 1e12` refused it."""
+    import numpy as np
+
+    from shimmylab.linear.stability import MAX_ENTRY, linearise
+
+    _, text, _ = cli(capsys, "params", "template", "xiao2025")
+    path = tmp_path / "g.toml"
+    path.write_text(re.sub(r"^sigma = \S+", "sigma = 1e-139", text, flags=re.M))
+    gear = load_source(str(path))
+    # the case is what it claims, by the bound itself: A(V) = A_0 + A_1 V
+    poly = linearise(gear)
+    assert sorted(poly.coefficients) == [0, 1]
+    a0, a1 = (float(np.abs(poly.coefficients[k]).max()) for k in (0, 1))
+    top = gear.model.speed_range[1]
+    assert max(a0, a1 * top) < MAX_ENTRY < a1 * 1e12
+    code, out, err = cli(capsys, "params", "check", str(path))
+    assert (code, err) == (0, "") and "a valid gear" in out
+    code, out, err = cli(capsys, "critical", str(path), "--vmax", "1e12")
+    assert code == 2 and out == "" and err.count("\n") == 1
+    refusal = err.removeprefix(f"error: {path}: ")
+    assert refusal != err and "sigma = 1e-139: " in refusal and "double precision" in refusal
+    code, out, err = cli(capsys, "params", "check", str(path), "--vmax", "1e12")
+    assert code == 2 and out == ""
+    assert err == f"error: {path}:{_line(path.read_text(), 'sigma = ')}: {refusal}"
+    # --vmin is the range's other end: given alone, the default top still passes
+    code, out, err = cli(capsys, "params", "check", str(path), "--vmin", "10")
+    assert (code, err) == (0, "")
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--vmax", "-1"], "error: --vmax: speeds must not be negative (got -1.0)\n"),
+    (["--vmin", "50", "--vmax", "10"],
+     "error: --vmin/--vmax: the lowest speed (50) must be less than the highest (10)\n"),
+    (["--vmax", "1e20"], "error: --vmax: 1e+20 m/s is beyond the 1e+15 m/s the engine "
+                         "resolves in double precision (MAX_SPEED); use a smaller speed\n"),
+])
+def test_check_refuses_a_bad_range_as_critical_does(capsys, tmp_path, args, message):
+    """A bad range is the command line's error (critical's words), not a problem of a line."""
+    _, text, _ = cli(capsys, "params", "template", "xiao2025")
+    path = tmp_path / "g.toml"
+    path.write_text(text)
+    assert cli(capsys, "critical", str(path), *args) == (2, "", message)
+    assert cli(capsys, "params", "check", str(path), *args) == (2, "", message)

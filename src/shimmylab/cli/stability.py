@@ -241,23 +241,29 @@ def params_template(
 
 @params_app.command("check")
 def params_check(file: Annotated[str, typer.Argument(
-        help="Gear file (TOML) to check.", show_default=False)]) -> None:
+        help="Gear file (TOML) to check.", show_default=False)],
+        vmin: VminOpt = None, vmax: VmaxOpt = None) -> None:
     """Every problem of a gear file at once, each with its line; exit 2 if any.
 
     Unknown keys, options and parameters, values that are not numbers or
     are out of range, every missing required parameter, then the rules
     between values, and last values beyond double precision, which critical
-    and analyze refuse (one 'error: FILE:LINE: ...' line per problem).
+    and analyze refuse (one 'error: FILE:LINE: ...' line per problem). The
+    precision is checked up to the speeds you will run: give the --vmin/--vmax
+    you will give critical (default: the model's speed range; A(V) grows with
+    the speed, so a gear that passes over the default range can be refused up
+    to a wider --vmax).
     """
     from pathlib import Path
 
-    from shimmylab.linear.stability import check_precision, suspect_parameter
+    from shimmylab.linear.stability import check_precision, speed_range, suspect_parameter
     from shimmylab.models.templates import GearProblem, _key_lines, check_gear_file
 
     problems, gear = check_gear_file(file)
     if gear is not None:
-        try:  # the refusal of `critical FILE` (its default speed range), on the suspect's line
-            check_precision(gear)
+        speed_range(gear, vmin, vmax)  # a bad range is the command line's error, not the file's
+        try:  # the refusal of `critical FILE --vmin --vmax`, on the suspect's line
+            check_precision(gear, vmin=vmin, vmax=vmax)
         except InputError as exc:
             path = Path(file)
             keys, tables = _key_lines(path.read_text("utf-8") if path.is_file() else "")
