@@ -111,7 +111,9 @@ def test_refusals_with_a_real_spec_write_nothing(spec, tmp_path, capsys):
              f"{bad}:3: parameters.Csh")
 
 
-def test_a_killed_run_resumes_to_the_same_result(spec, tmp_path, capsys):
+@pytest.mark.parametrize("slash", ["", "/"])
+def test_a_killed_run_resumes_to_the_same_result(spec, tmp_path, capsys, slash):
+    """Also for ``--out r/``: the store is r.partial beside the folder, not r/.partial in it."""
     out = tmp_path / "r"
     gear = sl.load()
     uspec = load_spec(str(spec), gear)
@@ -122,7 +124,7 @@ def test_a_killed_run_resumes_to_the_same_result(spec, tmp_path, capsys):
     for c in chunks[1:]:
         c.unlink()
     code = run(["uncertainty", "--spec", str(spec), "--samples", "1024", "--chunk-size", "256",
-                "--out", str(out)])
+                "--out", f"{out}{slash}"])
     cap = capsys.readouterr()
     assert code == 0 and "resuming: 1 of 4 chunks already done" in cap.err
     ref = monte_carlo(gear, uspec, samples=1024, chunk=1024)
@@ -151,7 +153,8 @@ def test_an_output_that_cannot_be_written_keeps_the_chunks(spec, tmp_path, capsy
 
     monkeypatch.setattr(cu, "_write_md", full)
     assert run(cmd) == 2
-    err = capsys.readouterr().err
+    said, err = capsys.readouterr()
+    assert "written to" not in said  # the outputs never got there
     store = Path(f"{out}.partial")
     chunks = sorted((store / f"{stage}.partial").glob("chunk-*.npz"))
     assert chunks and "the same command resumes" in err and not out.exists()

@@ -308,6 +308,18 @@ def check_plot_path(path: str | None, option: str = "--plot") -> None:
     check_suffix(option, path, *FIGURE_TYPES)
 
 
+def say_written(folder: Any) -> None:
+    """Print where a command's outputs are, once they are in place.
+
+    Inside the command's output run (:func:`shimmylab._io.output_run`) the line
+    waits until every output is moved into place, so a run whose outputs cannot
+    be put there never says "written to".
+    """
+    from shimmylab._io import after_outputs
+
+    after_outputs(lambda: print(f"\nwritten to {folder}/"), output=None)
+
+
 def save_figure(fig: Any, path: str) -> None:
     """Save a figure by its extension (png, pdf, svg, ...) and release it."""
     from shimmylab._io import save_figure as write

@@ -33,6 +33,7 @@ from shimmylab.cli.common import (
     options_phrase,
     progress_bar,
     save_figure,
+    say_written,
 )
 from shimmylab.errors import InputError
 from shimmylab.models import Gear
@@ -533,7 +534,7 @@ def study_cmd(source: SourceArg = None,
             with atomic_path(stage / "summary.md") as tmp:
                 tmp.write_text(markdown)
     print(markdown, end="")
-    print(f"\nwritten to {folder}/")
+    say_written(folder)
 
 
 design_app = typer.Typer(no_args_is_help=True, rich_markup_mode=HELP_MARKUP,

@@ -29,6 +29,7 @@ from shimmylab.cli.common import (
     TireOpt,
     _gear,
     app,
+    say_written,
 )
 from shimmylab.errors import InputError
 
@@ -333,7 +334,7 @@ def test_summary(campaign: Annotated[str, typer.Argument(help="Campaign manifest
                 progress("writing figures", i, len(figures))
             save_figure(fig, str(folder / name))
     print(text, end="")
-    print(f"\nwritten to {folder}/")
+    say_written(folder)
 
 
 def _speed(value: float | None) -> str:

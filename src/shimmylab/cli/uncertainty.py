@@ -29,6 +29,7 @@ from shimmylab.cli.common import (
     flags,
     progress_bar,
     save_figure,
+    say_written,
 )
 from shimmylab.errors import InputError
 
@@ -61,7 +62,9 @@ def _prepare(out: str | None, spec: str | None) -> Path:
     if not out:
         raise InputError("--out: an output folder is required")
     check_writable("--out", out, folder=True)
-    store = Path(f"{out}.partial")
+    # next to the folder, never inside it ('results/' -> results.partial): a store in the
+    # output folder would be an output itself, written only at the end, so no resume
+    store = Path(f"{Path(out)}.partial")
     if store.exists() and not store.is_dir():
         raise InputError(f"--out {out}: {store} (its chunk store) exists and is a file")
     return store
@@ -201,7 +204,7 @@ def uncertainty_cmd(
                      ("cov", "-"), ("evaluations", None)], rows)
     _write_md(folder / "summary.md", text)
     print(text, end="")
-    print(f"\nwritten to {folder}/")
+    say_written(folder)
 
 
 @app.command("sensitivity")
@@ -273,4 +276,4 @@ def sensitivity_cmd(
             + f"\nMost influential first: {', '.join(res.ranking())}.\n")
     _write_md(folder / "summary.md", text)
     print(text, end="")
-    print(f"\nwritten to {folder}/")
+    say_written(folder)
