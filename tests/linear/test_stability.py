@@ -581,7 +581,7 @@ def test_critical_result_frame_and_dataset_hold_the_numbers_of_to_dict(table1, n
     assert ds.to_dataframe().equals(frame)
     assert {n: ds[n].attrs.get("units") for n in ("speed_m_s", "frequency_hz", "slope_1_m")} \
         == {"speed_m_s": "m/s", "frequency_hz": "Hz", "slope_1_m": "1/m"}
-    assert (ds.attrs["vmin_m_s"], ds.attrs["vmax_m_s"]) == tuple(d["speed_range_m_s"])
+    assert ds.attrs["speed_range_m_s"] == d["speed_range_m_s"]  # the name of to_dict
     assert ds.attrs["critical_speed_m_s"] == d["critical_speed_m_s"]
     assert json.loads(result.to_json()) == d
 

@@ -258,33 +258,55 @@ class CriticalSpeedResult(Result):
         -------
         xarray.Dataset
             The variables of :meth:`to_pandas` (``to_dataframe()`` gives it
-            back), each with its ``units`` attribute; the scalar fields as
-            attributes (``vmin_m_s``, ``vmax_m_s``, ``critical_speed_m_s`` and
-            ``critical_frequency_hz`` NaN if there is no critical speed,
-            ``stable_at_vmin`` 0 or 1, ``model``, ``source``, ``method``, ``note``).
+            back), each with its ``units`` attribute; as attributes the fields
+            of :meth:`to_dict` but the crossings, under the same names, as netCDF
+            holds them (:func:`_netcdf_attrs`): ``model``, ``source``,
+            ``speed_range_m_s`` ``[vmin, vmax]``, ``stable_at_vmin`` 0 or 1,
+            ``critical_speed_m_s`` and ``critical_frequency_hz`` (NaN if there is
+            no critical speed), ``method``, ``note``, ``options`` as
+            ``option_NAME`` and ``equilibrium`` as ``equilibrium_STATE`` [SI].
+            ``to_netcdf`` writes it as it is.
         """
-        ds = _frame_dataset(self.to_pandas(), self._UNITS)
-        nan = float("nan")
-        ds.attrs = {"model": self.model, "source": self.source, "method": self.method,
-                    "note": self.note, "vmin_m_s": self.speed_range_m_s[0],
-                    "vmax_m_s": self.speed_range_m_s[1],
-                    "stable_at_vmin": int(self.stable_at_vmin),
-                    "critical_speed_m_s": nan if self.critical_speed_m_s is None
-                    else self.critical_speed_m_s,
-                    "critical_frequency_hz": nan if self.critical_frequency_hz is None
-                    else self.critical_frequency_hz}
-        return ds
+        return _frame_dataset(self.to_pandas(), self._UNITS)
 
 
 def _frame_dataset(frame: Any, units: Mapping[str, str]) -> Any:
-    """``frame`` (a result's ``to_pandas``) as an xarray Dataset, each column with its unit."""
+    """``frame`` (a result's ``to_pandas``) as an xarray Dataset, each column with its unit,
+    and the frame's ``attrs`` (but ``units``, which each variable carries) as the dataset's,
+    in their netCDF form (:func:`_netcdf_attrs`)."""
     import xarray as xr
 
     ds = xr.Dataset.from_dataframe(frame)
     for name, unit in units.items():
         if unit and name in ds:
             ds[name].attrs["units"] = unit
+    ds.attrs = _netcdf_attrs({k: v for k, v in frame.attrs.items() if k != "units"})
     return ds
+
+
+#: netCDF attribute prefix of each entry of a dict-valued field (the study datasets' base
+#: attributes name the gear's options ``option_NAME``: shimmylab._io.base_attrs)
+_ATTR_PREFIX = {"options": "option", "equilibrium": "equilibrium"}
+
+
+def _netcdf_attrs(attrs: Mapping[str, Any]) -> dict[str, Any]:
+    """A result's metadata (the ``to_dict`` fields) as netCDF attributes, which hold no bool,
+    None or dict: a bool as 0 or 1, None as NaN, a tuple as a list, a dict as one attribute
+    per entry (``options`` -> ``option_tire``, ``equilibrium`` -> ``equilibrium_y``)."""
+    def value(v: Any) -> Any:
+        if isinstance(v, bool | np.bool_):
+            return int(v)
+        if v is None:
+            return math.nan
+        return list(v) if isinstance(v, tuple) else v
+
+    out: dict[str, Any] = {}
+    for key, v in attrs.items():
+        if isinstance(v, Mapping):
+            out |= {f"{_ATTR_PREFIX.get(key, key)}_{k}": value(x) for k, x in v.items()}
+        else:
+            out[key] = value(v)
+    return out
 
 
 @dataclass(frozen=True)
@@ -302,7 +324,9 @@ class EigenResult(Result):
     frequency_hz : ndarray
         Damped frequency ``Im/(2 pi)`` [Hz].
     damping_ratio : ndarray
-        ``-Re/|lambda|`` [-]; negative for a growing mode.
+        ``-Re/|lambda|`` [-]; negative for a growing mode; 0 for an eigenvalue on
+        the imaginary axis to rounding (``|Re| <= axis_tol_1_s``, whose sign is
+        not a verdict), as the stability map gives at a marginal point.
     equilibrium : dict
         State name -> equilibrium value (SI).
     shapes : ModeShapes or None
@@ -397,13 +421,13 @@ class EigenResult(Result):
         -------
         xarray.Dataset
             The variables of :meth:`to_pandas` (``to_dataframe()`` gives it
-            back), each with its ``units`` attribute; attributes ``speed_m_s``,
-            ``axis_tol_1_s``, ``verdict``, ``stable`` (0 or 1).
+            back), each with its ``units`` attribute; as attributes those of
+            :meth:`to_pandas` as netCDF holds them (:func:`_netcdf_attrs`):
+            ``speed_m_s``, ``stable`` (0 or 1), ``verdict``, ``axis_tol_1_s`` and
+            ``equilibrium`` as ``equilibrium_STATE`` [SI]. ``to_netcdf`` writes it
+            as it is.
         """
-        ds = _frame_dataset(self.to_pandas(), self._UNITS)
-        ds.attrs = {"speed_m_s": self.speed_m_s, "axis_tol_1_s": self.axis_tol_1_s,
-                    "verdict": self.verdict, "stable": int(self.stable)}
-        return ds
+        return _frame_dataset(self.to_pandas(), self._UNITS)
 
     def _shape(self, i: int) -> dict[str, Any]:
         if self.shapes is None:
@@ -1933,8 +1957,12 @@ def eigenvalues(gear: Gear, speed: float) -> EigenResult:
         raise InputError(f"speed: A(V) overflows double precision at V = {speed:g} m/s")
     eigs = modes(np.linalg.eigvals(a)[0])
     mag = np.abs(eigs)
-    damping = np.where(mag > 0, -eigs.real / np.where(mag > 0, mag, 1), 0.0)
     tol = _SIGN_GUARD * np.finfo(float).eps * float(_balanced_norm(a)[0])
+    # on the imaginary axis to rounding (the sign floor of the verdict and of the map's
+    # marginal points) a real part has no sign: damping ratio 0, as the map gives there
+    on_axis = np.abs(eigs.real) <= tol
+    damping = np.where(on_axis | (mag == 0), 0.0,
+                       -eigs.real / np.where(mag > 0, mag, 1))
     return EigenResult(speed_m_s=float(speed), eigenvalues=eigs,
                        frequency_hz=np.abs(eigs.imag) / (2 * np.pi), damping_ratio=damping,
                        equilibrium=equilibrium(gear), shapes=mode_shapes(gear, a[0], eigs),

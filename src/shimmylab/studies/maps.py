@@ -36,6 +36,7 @@ from shimmylab.errors import InputError
 from shimmylab.linear.stability import (
     _SIGN_GUARD,
     MAX_ENTRY,
+    MAX_SPEED,
     _sign_floor,
     has_inverse_speed,
     suspect_parameter,
@@ -207,15 +208,26 @@ def _split_axes(axes: Sequence[GridAxis], speed: float | None):
         raise InputError("speed: required when no V axis is given")
     if speed_axes:
         v = speed_axes[0]
+        if not (np.isfinite(v.start) and np.isfinite(v.stop)):
+            raise InputError(f"axes V: speeds must be finite ({v.start}:{v.stop})")
         if min(v.start, v.stop) < 0:
             raise InputError(f"axes V: speeds must not be negative ({v.start}:{v.stop})")
+        _check_max_speed("axes V", max(v.start, v.stop))
         speeds = v.values
     else:
         assert speed is not None
         if not np.isfinite(speed) or speed < 0:
             raise InputError(f"speed: must be a finite speed >= 0 (got {speed})")
+        _check_max_speed("speed", speed)
         speeds = np.array([float(speed)])
     return params, speeds
+
+
+def _check_max_speed(name: str, speed: float) -> None:
+    """Refuse a speed beyond MAX_SPEED, as ``critical`` and ``modes`` do, naming ``name``."""
+    if speed > MAX_SPEED:
+        raise InputError(f"{name}: {speed:g} m/s is beyond the {MAX_SPEED:g} m/s the engine "
+                         "resolves in double precision (MAX_SPEED); use a smaller speed")
 
 
 def stability_map(gear: Gear, axes: Sequence[GridAxis], *, speed: float | None = None,
