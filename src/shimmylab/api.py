@@ -19,16 +19,14 @@ nonlinear, studies); it adds no numerics of its own.
 
 from __future__ import annotations
 
-import math
+import os
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Any, cast
 
-import numpy as np
-
 from shimmylab._io import Progress, write_dataset
-from shimmylab.errors import InputError
+from shimmylab.errors import InputError, check_number
 from shimmylab.linear.stability import (
     CriticalSpeedResult,
     EigenResult,
@@ -128,18 +126,29 @@ def logspace(start: float, stop: float, count: int) -> Span:
     -------
     Span
     """
+    start, stop = check_number("start", start), check_number("stop", stop)
     if not (start > 0 and stop > 0):
         raise InputError(f"logspace: start and stop must be positive (got {start}, {stop})")
     return _span(start, stop, count, log=True)
 
 
 def _span(start: float, stop: float, count: int, *, log: bool) -> Span:
-    for name, v in (("start", start), ("stop", stop)):
-        if not isinstance(v, int | float) or not math.isfinite(v):
-            raise InputError(f"{name}: must be a finite number (got {v!r})")
-    if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1:
+    start, stop = check_number("start", start), check_number("stop", stop)
+    if check_number("count", count, integer=True) < 1:
         raise InputError(f"count: must be an integer >= 1 (got {count!r})")
-    return Span(float(start), float(stop), int(count), log)
+    return Span(start, stop, int(count), log)
+
+
+def _speed(speed: float | None) -> float | None:
+    """A fixed speed given (None: not given) as a float, by the library's number rule."""
+    return None if speed is None else check_number("speed", speed)
+
+
+def _chunk(chunk: int) -> int:
+    """``chunk``: an integer >= 1."""
+    if check_number("chunk", chunk, integer=True) < 1:
+        raise InputError(f"chunk: must be at least 1 (got {chunk})")
+    return int(chunk)
 
 
 def _axes(axes: Mapping[str, Any]) -> list[GridAxis]:
@@ -235,7 +244,8 @@ class Gear(_GearData):
         Parameters
         ----------
         **values : float
-            Parameter name -> new value.
+            Parameter name -> new value: a real number (numpy's scalars too; not a
+            bool or a string).
 
         Returns
         -------
@@ -298,8 +308,14 @@ class Gear(_GearData):
         -------
         EigenResult
             Eigenvalues [1/s], frequencies [Hz], damping ratios [-].
+
+        Raises
+        ------
+        InputError
+            ``speed``: not a number (:func:`shimmylab.errors.check_number`), negative,
+            beyond MAX_SPEED, or 0 on a model with 1/V terms.
         """
-        return eigenvalues(self, speed)
+        return eigenvalues(self, check_number("speed", speed))
 
     def formula(self) -> RouthHurwitz:
         """The Routh-Hurwitz critical-speed conditions of this gear's model, symbolically.
@@ -454,7 +470,8 @@ class Gear(_GearData):
                               f"linspace({a.start:g}, {a.stop:g}, 2)", UserWarning, stacklevel=2)
         if speed is None and "V" not in (grid[0].name, grid[1].name):
             raise InputError("speed: a plane of two parameters needs a fixed speed")
-        return hopf_curves(self, grid[0], grid[1], speed=speed, lines=lines, lyapunov=lyapunov)
+        return hopf_curves(self, grid[0], grid[1], speed=_speed(speed), lines=lines,
+                           lyapunov=lyapunov)
 
     def uncertainty(self, spec: str | UncertaintySpec, **kwargs: Any) -> MonteCarloResult:
         """Monte Carlo of the first critical speed under a spec: see :func:`uncertainty`.
@@ -517,7 +534,9 @@ def load(source: str | None = None, *, options: Mapping[str, str] | None = None,
     options : mapping, optional
         Model options, for example ``{"tire": "stretched-string"}``.
     **values : float
-        Parameters to replace (SI units), for example ``Csh=80``.
+        Parameters to replace (SI units), for example ``Csh=80``: real numbers
+        (numpy's scalars too), checked with the file's values under the options
+        (an option's parameter, ``Fmax`` for ``force = saturated``, given here).
 
     Returns
     -------
@@ -526,11 +545,20 @@ def load(source: str | None = None, *, options: Mapping[str, str] | None = None,
     Raises
     ------
     InputError
-        Unknown preset or file, malformed file, unknown or bad parameter.
+        Unknown preset or file, malformed file, unknown or bad parameter;
+        ``source`` not a string (or path), ``options`` not a mapping.
     """
-    base = load_source(source, options=options)
-    gear = Gear(**{f.name: getattr(base, f.name) for f in fields(base)})
-    return gear.replace(**values) if values else gear
+    if isinstance(source, os.PathLike):
+        source = os.fspath(source)
+    if source is not None and not isinstance(source, str):
+        raise InputError(f"source: must be a preset name or the path of a TOML gear file "
+                         f"(got {source!r:.60})")
+    if options is not None and not isinstance(options, Mapping):
+        raise InputError(f"options: must be a mapping of option name to value, for example "
+                         f"{{'tire': 'point'}} (got {type(options).__name__})")
+    # the values go in with the file's, so the options' checks see them (as --set's do)
+    base = load_source(source, options=options, values=values)
+    return Gear(**{f.name: getattr(base, f.name) for f in fields(base)})
 
 
 def sweep(gear: _GearData, *, vmin: float | None = None, vmax: float | None = None,
@@ -572,6 +600,7 @@ def sweep(gear: _GearData, *, vmin: float | None = None, vmax: float | None = No
     >>> sw.to_pandas()["critical_speed"].round(2).tolist()
     [70.41, 151.61]
     """
+    chunk = _chunk(chunk)
     with executor(scheduler=scheduler, workers=workers) as runner:
         ds = _sweep(gear, _axes(axes), vmin=vmin, vmax=vmax, chunk=chunk, out=out,
                     runner=runner, progress=progress)
@@ -639,6 +668,7 @@ def stability_map_of(gear: _GearData, *, speed: float | None = None, boundary: b
                          f"{', '.join(a.name for a in grid)}); for one axis use sweep() "
                          "(critical speed against a parameter) or Gear.modes (eigenvalues "
                          "at one speed)")
+    speed, chunk = _speed(speed), _chunk(chunk)
     if out is not None:  # refused before any work
         check_output_path(out)
     with executor(scheduler=scheduler, workers=workers) as runner:

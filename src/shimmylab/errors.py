@@ -8,7 +8,11 @@ command line turns it into ``error: <message>`` on stderr and exit status 2.
 from __future__ import annotations
 
 import difflib
+import math
+import numbers
+import reprlib
 from collections.abc import Iterable
+from typing import Literal, overload
 
 
 class InputError(ValueError):
@@ -24,3 +28,73 @@ def suggest(name: str, known: Iterable[str]) -> str:
         if name.lower() in lowered:
             close = [lowered[name.lower()]]
     return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def is_real_number(value: object) -> bool:
+    """Whether ``value`` is a real number: :class:`numbers.Real` (int, float, numpy's integer
+    and floating scalars), not a bool (``numpy.bool_`` is no :class:`numbers.Real` either).
+    Finite or not: :func:`check_number` also wants it finite."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+_SHOWN = reprlib.Repr()
+_SHOWN.maxstring = _SHOWN.maxother = 40
+
+
+def _shown(value: object) -> str:
+    """``value`` as a message shows it: one line, at most about 40 characters."""
+    if isinstance(value, numbers.Integral) and is_real_number(value):
+        return _SHOWN.repr(int(value))
+    if isinstance(value, numbers.Real) and is_real_number(value):
+        return repr(float(value))
+    return " ".join(_SHOWN.repr(value).split())
+
+
+@overload
+def check_number(name: str, value: object, *, integer: Literal[False] = ...) -> float: ...
+@overload
+def check_number(name: str, value: object, *, integer: Literal[True]) -> int: ...
+
+
+def check_number(name: str, value: object, *, integer: bool = False) -> float | int:
+    """``value`` as a float (an int with ``integer``); :class:`InputError` naming ``name``.
+
+    The one rule for a number the library is given: any real number
+    (:class:`numbers.Real`: int, float and the numpy integer and floating
+    scalars), finite; not a bool (``True`` is no speed), a string, a list or an
+    array. Ranges (positive, at least 1, ...) are the caller's to check.
+
+    Parameters
+    ----------
+    name : str
+        The argument the value was given as, first in the message
+        (``vmax: must be a finite number (got '200')``).
+    value : object
+        The value given.
+    integer : bool
+        Require an integer (:class:`numbers.Integral`: int or a numpy integer;
+        ``3.0`` is refused) and return it as an int.
+
+    Returns
+    -------
+    float or int
+
+    Raises
+    ------
+    InputError
+        Not a real number, a bool (also ``numpy.bool_``), not finite, or (with
+        ``integer``) not an integer.
+    """
+    if integer:
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+            raise InputError(f"{name}: must be an integer (got {_shown(value)})")
+        return int(value)
+    v = math.nan
+    if isinstance(value, numbers.Real) and is_real_number(value):
+        try:
+            v = float(value)
+        except OverflowError:  # an int beyond 1.8e308
+            v = math.inf
+    if not math.isfinite(v):
+        raise InputError(f"{name}: must be a finite number (got {_shown(value)})")
+    return v

@@ -560,13 +560,9 @@ def design_margin(source: SourceArg = None, speed: SpeedReq = REQUIRED,
     if required_old is not None:
         required = required_old
     check_plot_path(plot)
-    check_number("--speed", speed, minimum=0.0, what="speed")
-    check_number("--required" if required_old is not None else "--margin", required,
-                 minimum=1.0, inclusive=True, what="margin")  # the option the user gave
-    check_number("--vmin", vmin, minimum=0.0, inclusive=True, what="speed")
-    if vmin is not None and vmin >= speed:
-        raise InputError(f"--vmin {vmin:g}: must be below the speed asked about "
-                         f"(--speed {speed:g} m/s)")
+    # the option the user gave for the margin
+    _check_design(speed, required, vmin, name="required", limit=False,
+                  margin_flag="--required" if required_old is not None else "--margin")
     gear = _gear(source, set_, tire, option)
     r = margin(gear, speed=speed, required=required, vmin=vmin)
     if plot:
@@ -615,14 +611,14 @@ def _limit_report(gear: Gear, r, json_: bool) -> None:
     _print_rules(gear)
 
 
-def _check_design(speed: float, margin_: float, vmin: float | None) -> None:
-    """--speed, --margin and --vmin of a design search, checked before any work."""
-    check_number("--speed", speed, minimum=0.0, what="speed")
-    check_number("--margin", margin_, minimum=1.0, inclusive=True, what="margin")
-    check_number("--vmin", vmin, minimum=0.0, inclusive=True, what="speed")
-    if vmin is not None and vmin >= margin_ * speed:
-        raise InputError(f"--vmin {vmin:g}: must be below the speed the design must reach "
-                         f"(--margin x --speed = {margin_ * speed:g} m/s)")
+def _check_design(speed: float, margin_: float, vmin: float | None, *, name: str = "margin_",
+                  limit: bool = True, margin_flag: str = "--margin") -> None:
+    """--speed, --margin and --vmin of a design question, checked before any work: the
+    library's check (:func:`shimmylab.studies.design.check_design`), naming the flags."""
+    from shimmylab.studies.design import check_design
+
+    with flags({"speed": "--speed", name: margin_flag, "vmin": "--vmin"}):
+        check_design(speed, margin_, vmin, name=name, limit=limit)
 
 
 RangeOpt = Annotated[str | None, typer.Option(

@@ -36,7 +36,7 @@ from typing import Any, Literal, cast, get_args
 
 import numpy as np
 
-from shimmylab.errors import InputError
+from shimmylab.errors import InputError, check_number
 from shimmylab.linear.eigen import (
     ModeShapes,
     eigen_derivative,
@@ -519,8 +519,11 @@ class CriticalBatch:
 
 # --------------------------------------------------------------------------- helpers
 def check_speed_range(vmin: float, vmax: float,
-                      names: tuple[str, str] = ("vmin", "vmax")) -> None:
-    """Raise :class:`InputError` unless ``0 <= vmin < vmax <= MAX_SPEED`` (finite).
+                      names: tuple[str, str] = ("vmin", "vmax")) -> tuple[float, float]:
+    """``(vmin, vmax)`` as floats; :class:`InputError` unless ``0 <= vmin < vmax <= MAX_SPEED``.
+
+    Each end must be a number (:func:`shimmylab.errors.check_number`: a real
+    number, numpy's scalars too, finite; not a bool, a string or an array).
 
     ``names`` are the arguments the two ends were given as (``("start", "stop")``
     for a function that takes a range), so the message names them; the command
@@ -532,10 +535,13 @@ def check_speed_range(vmin: float, vmax: float,
         Speed range [m/s].
     names : tuple of str
         The options (or parameters) the two ends were given as.
+
+    Returns
+    -------
+    tuple of float
     """
+    vmin, vmax = (check_number(name, v) for name, v in zip(names, (vmin, vmax), strict=True))
     for name, v in zip(names, (vmin, vmax), strict=True):
-        if not math.isfinite(v):
-            raise InputError(f"{name}: must be a finite number (got {v})")
         if v < 0:
             raise InputError(f"{name}: speeds must not be negative (got {v})")
         if v > MAX_SPEED:
@@ -547,6 +553,7 @@ def check_speed_range(vmin: float, vmax: float,
         label = names[0].split()[0] if same else f"{names[0]}/{names[1]}"
         raise InputError(f"{label}: the lowest speed ({vmin:g}) must be less than the "
                          f"highest ({vmax:g})")
+    return vmin, vmax
 
 
 def _panels(vmin: float, vmax: float) -> list[tuple[float, float]]:
@@ -1652,10 +1659,7 @@ def speed_range(gear: Gear, vmin: float | None = None, vmax: float | None = None
         The options (or parameters) the two ends were given as.
     """
     lo, hi = gear.model.speed_range
-    vmin = lo if vmin is None else float(vmin)
-    vmax = hi if vmax is None else float(vmax)
-    check_speed_range(vmin, vmax, names)
-    return vmin, vmax
+    return check_speed_range(lo if vmin is None else vmin, hi if vmax is None else vmax, names)
 
 
 def _where(gear: Gear) -> str:

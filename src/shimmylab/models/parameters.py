@@ -15,10 +15,10 @@ from typing import Any, ClassVar, cast
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from shimmylab.errors import InputError, suggest
+from shimmylab.errors import InputError, is_real_number, suggest
 
-__all__ = ["ParameterSet", "batch_arrays", "param", "parse_assignment", "parse_number",
-           "validate_parameters"]
+__all__ = ["ParameterSet", "batch_arrays", "number_values", "param", "parse_assignment",
+           "parse_number", "validate_parameters"]
 
 
 def param(unit: str, description: str, default: Any = ..., *, used: bool = True,
@@ -316,6 +316,53 @@ def _error_message(exc: ValidationError, where: str) -> str:
     return f"{where}: {msg}"
 
 
+def _check_names(cls: type[ParameterSet], values: Mapping[str, Any], where: str) -> None:
+    known = cls.names()
+    for name in values:
+        if name not in known:
+            raise InputError(f"{where}: unknown parameter '{name}'{suggest(name, known)}")
+
+
+def number_values(cls: type[ParameterSet], values: Mapping[str, Any], *,
+                  where: str) -> dict[str, float]:
+    """``values`` as floats, each a parameter of ``cls`` given as a real number.
+
+    Real numbers are :func:`shimmylab.errors.is_real_number`: int, float and
+    numpy's integer and floating scalars; not a bool, a string, None or an
+    array. Whether a value is finite and within its bounds is the parameter
+    set's to say (:func:`validate_parameters`).
+
+    Parameters
+    ----------
+    cls : type of ParameterSet
+        The model's parameters.
+    values : mapping of str to object
+        Parameter name -> value.
+    where : str
+        Where the values come from, for the error message.
+
+    Returns
+    -------
+    dict of str to float
+
+    Raises
+    ------
+    InputError
+        An unknown name (with the closest known one), or a value that is not a
+        real number (``where: parameter 'Csh' = '80' is not a number``).
+    """
+    _check_names(cls, values, where)
+    out = {}
+    for name, value in values.items():
+        if not is_real_number(value):
+            raise InputError(f"{where}: parameter '{name}' = {value!r} is not a number")
+        try:
+            out[name] = float(value)
+        except OverflowError:  # an int beyond 1.8e308: refused by the bounds as infinite
+            out[name] = math.inf
+    return out
+
+
 def validate_parameters(cls: type[ParameterSet], values: Mapping[str, Any], *,
                         where: str) -> ParameterSet:
     """Validate ``values`` against ``cls``; unknown or missing names are errors.
@@ -332,18 +379,13 @@ def validate_parameters(cls: type[ParameterSet], values: Mapping[str, Any], *,
     InputError
         One line naming the parameter and ``where`` (the file or preset).
     """
-    known = cls.names()
-    for name in values:
-        if name not in known:
-            raise InputError(f"{where}: unknown parameter '{name}'{suggest(name, known)}")
+    _check_names(cls, values, where)
     for name in cls.required_names():
         if name not in values:
             raise InputError(f"{where}: missing required parameter '{name}'"
                              f" [{cls.unit(name)}]: {cls.description(name)}")
-    for name, value in values.items():
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise InputError(f"{where}: parameter '{name}' = {value!r} is not a number")
+    numbers_ = number_values(cls, values, where=where)
     try:
-        return cls(**values)
+        return cls(**numbers_)
     except ValidationError as exc:
         raise InputError(_error_message(exc, where)) from None

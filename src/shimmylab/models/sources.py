@@ -38,6 +38,7 @@ from shimmylab.models.base import Model
 from shimmylab.models.contract import check_quantities
 from shimmylab.models.parameters import (
     ParameterSet,
+    number_values,
     parse_assignment,
     parse_number,
     validate_parameters,
@@ -237,6 +238,7 @@ class Gear:
         InputError
             A value out of range, or a combination the model's options refuse.
         """
+        values = number_values(self.model.Parameters, values, where=self.source)
         merged = self.dependent(values)
         params = validate_parameters(self.model.Parameters, merged, where=self.source)
         try:
@@ -300,8 +302,9 @@ def _validate_options(model: Model, options: Mapping[str, Any], where: str) -> d
 
 
 def load_source(source: str | None = None, *, sets: Iterable[str] = (),
-                options: Mapping[str, str] | None = None, text: str | None = None) -> Gear:
-    """Load a preset or TOML file, apply ``--set`` overrides, validate.
+                options: Mapping[str, str] | None = None, text: str | None = None,
+                values: Mapping[str, Any] | None = None) -> Gear:
+    """Load a preset or TOML file, apply ``--set`` overrides and ``values``, validate.
 
     Parameters
     ----------
@@ -314,6 +317,10 @@ def load_source(source: str | None = None, *, sets: Iterable[str] = (),
     text : str, optional
         The TOML contents, read elsewhere (a browser upload); ``source`` is
         then only the name messages use, and nothing is read from disk.
+    values : mapping of str to float, optional
+        Parameter name -> value (SI), applied after ``sets`` as they are (the
+        model's rules follow them; the options' checks see them). Real numbers,
+        numpy's scalars too (:func:`~shimmylab.models.parameters.number_values`).
 
     Returns
     -------
@@ -347,19 +354,22 @@ def load_source(source: str | None = None, *, sets: Iterable[str] = (),
         raise InputError(f"{label}: [options] must be a table")
     opts = _validate_options(model, {**file_options, **(options or {})}, label)
 
-    values = dict(params)
+    merged = dict(params)
     overrides: dict[str, float] = {}
     for text in sets:
         name, raw = parse_assignment(text)
         if name not in model.Parameters.names():
             raise InputError(f"sets {text}: unknown parameter '{name}'"
                              f"{suggest(name, model.Parameters.names())}")
-        overrides[name] = values[name] = parse_number(raw, what=f"sets {name}")
+        overrides[name] = merged[name] = parse_number(raw, what=f"sets {name}")
     where = label if not overrides else f"{label} (with --set)"
+    given_values = number_values(model.Parameters, values or {}, where=label)
+    overrides.update(given_values)  # the library's values, validated with the file's
+    merged.update(given_values)
     if overrides:  # the model's rules (e.g. strut coefficients following Lg) apply to --set
         given = validate_parameters(model.Parameters, params, where=label).values()
-        values = model.dependent_values(given, overrides, opts)
-    parameters = validate_parameters(model.Parameters, values, where=where)
+        merged = model.dependent_values(given, overrides, opts)
+    parameters = validate_parameters(model.Parameters, merged, where=where)
     try:
         model.check(parameters.values(), opts)
     except ValueError as exc:

@@ -20,21 +20,20 @@ from typing import Any
 import numpy as np
 
 from shimmylab._io import Progress, report
-from shimmylab.errors import InputError, suggest
+from shimmylab.errors import InputError, check_number, suggest
 from shimmylab.linear.stability import (
     MAX_SPEED,
     CriticalBatch,
     UnresolvedError,
     critical_speeds,
     critical_speeds_batch,
-    speed_range,
 )
 from shimmylab.models import Gear
 from shimmylab.results import Result
 from shimmylab.studies.oneparam import StudyAxis, study_axes
 
-__all__ = ["MarginResult", "LimitResult", "margin", "limit_value", "minimum_damper",
-           "maximum_strut"]
+__all__ = ["MarginResult", "LimitResult", "check_design", "margin", "limit_value",
+           "minimum_damper", "maximum_strut"]
 
 
 @dataclass(frozen=True)
@@ -83,19 +82,78 @@ SEARCH = 3.0
 """Design searches look for crossings up to ``SEARCH * margin * speed``."""
 
 
-def _check(speed: float, margin_: float, *, name: str = "margin_",
-           search: float | None = None) -> None:
-    """``speed`` and the margin (argument ``name``); with ``search``, the speed the search
-    reaches (``search * margin * speed``) within MAX_SPEED."""
-    if not np.isfinite(speed) or speed <= 0:
+def check_design(speed: float, margin_: float, vmin: float | None = None, *,
+                 name: str = "margin_", limit: bool = True,
+                 search: float | None = SEARCH) -> tuple[float, float, float | None]:
+    """The speeds and margin of a design question, checked before any work; as floats.
+
+    The command line's ``design`` commands check their options by this call
+    (naming their flags).
+
+    Parameters
+    ----------
+    speed : float
+        Highest operating speed [m/s]: a finite number > 0.
+    margin_ : float
+        Required margin (the argument ``name``): a finite number >= 1.
+    vmin : float, optional
+        Lowest speed of interest [m/s] (None: the model's, checked by the caller once the
+        gear is known): a finite number >= 0, below the speed the question reaches:
+        ``margin_ * speed`` for a design limit (``limit``: :func:`minimum_damper`,
+        :func:`maximum_strut`), ``speed`` itself for :func:`margin` (``limit=False``).
+        Crossings below vmin are never looked at, so a vmin at or above that speed
+        answers a question about speeds never examined.
+    name : str
+        The argument the margin was given as (``margin_``; :func:`margin`: ``required``).
+    limit : bool
+        A design limit (vmin below ``margin_ * speed``) or a margin (below ``speed``).
+    search : float, optional
+        The search runs to ``search * margin_ * speed``, which must be within
+        :data:`~shimmylab.linear.stability.MAX_SPEED` (None: not checked).
+
+    Returns
+    -------
+    tuple
+        ``(speed, margin_, vmin)`` as floats (vmin None if not given).
+
+    Raises
+    ------
+    InputError
+        Naming the argument: not a number (:func:`shimmylab.errors.check_number`),
+        out of range, or a vmin the question does not reach past.
+    """
+    speed, margin_ = check_number("speed", speed), check_number(name, margin_)
+    if speed <= 0:
         raise InputError(f"speed: must be a positive speed in m/s (got {speed})")
-    if not np.isfinite(margin_) or margin_ < 1:
+    if margin_ < 1:
         raise InputError(f"{name}: must be at least 1 (got {margin_})")
+    if vmin is not None:
+        vmin = check_number("vmin", vmin)
+        if vmin < 0:
+            raise InputError(f"vmin: speeds must not be negative (got {vmin})")
+        _check_reach(speed, margin_, vmin, name=name, limit=limit, given=True)
     if search is not None and search * margin_ * speed > MAX_SPEED:
         raise InputError(f"speed: {speed:g} m/s: the search would run to "
                          f"{search * margin_ * speed:g} m/s, beyond the {MAX_SPEED:g} m/s the "
                          "engine resolves (MAX_SPEED); use a smaller speed"
                          + (" or margin" if margin_ > 1 else ""))
+    return speed, margin_, vmin
+
+
+def _check_reach(speed: float, margin_: float, vmin: float, *, name: str, limit: bool,
+                 given: bool) -> None:
+    """vmin below the speed the question reaches (see :func:`check_design`); ``given``:
+    the user's vmin, else the model's lowest speed (then ``speed`` is named)."""
+    reach = margin_ * speed if limit else speed
+    if vmin < reach:
+        return
+    what = (f"margin x speed = {reach:g} m/s, the speed the design must reach" if limit
+            else f"the speed asked about, {reach:g} m/s")
+    if given:
+        raise InputError(f"vmin: must be below {what} (got {vmin:g}): no speed below vmin "
+                         "is examined")
+    raise InputError(f"speed: {what}, is not above the model's lowest speed {vmin:g} m/s "
+                     "(the default vmin), below which no speed is examined")
 
 
 def margin(gear: Gear, *, speed: float, required: float = 1.0, vmin: float | None = None,
@@ -110,13 +168,25 @@ def margin(gear: Gear, *, speed: float, required: float = 1.0, vmin: float | Non
     required : float
         Required margin (>= 1).
     vmin : float, optional
-        Lowest speed of interest (default: the model's).
+        Lowest speed of interest [m/s] (default: the model's), below ``speed``:
+        crossings below it are never looked at.
     search : float
-        Crossings are looked for up to ``search * required * speed``.
+        Crossings are looked for up to ``search * required * speed`` (>= 1).
+
+    Raises
+    ------
+    InputError
+        Naming the argument (:func:`check_design`): ``speed``, ``required``,
+        ``vmin`` or ``search`` not a number or out of range; a ``vmin`` (or the
+        model's lowest speed) not below ``speed``.
     """
-    _check(speed, required, name="required", search=search)
-    lo, _ = speed_range(gear, vmin, None)
-    top = max(search * required * speed, lo * 1.01 + 1e-6)
+    if check_number("search", search) < 1:
+        raise InputError(f"search: must be at least 1 (got {search}): the search must reach "
+                         "required x speed")
+    speed, required, vmin = check_design(speed, required, vmin, name="required", limit=False,
+                                         search=search)
+    lo = _lowest(gear, vmin, speed, required, name="required", limit=False)
+    top = float(search) * required * speed
     r = critical_speeds(gear, vmin=lo, vmax=top)
     if not r.stable_at_vmin:
         m = 0.0
@@ -218,6 +288,17 @@ def _scan(gear: Gear, axis: StudyAxis, values: np.ndarray, vmin: float,
                          "scan a range without it") from None
 
 
+def _lowest(gear: Gear, vmin: float | None, speed: float, margin_: float, *, name: str,
+            limit: bool) -> float:
+    """The lowest speed examined: ``vmin`` (checked by :func:`check_design`) or the model's,
+    which must be below the speed the question reaches too."""
+    if vmin is not None:
+        return vmin
+    lo = float(gear.model.speed_range[0])
+    _check_reach(speed, margin_, lo, name=name, limit=limit, given=False)
+    return lo
+
+
 def _passes(gear: Gear, axis: StudyAxis, values: np.ndarray, vmin: float,
             target: float) -> np.ndarray:
     batch = _scan(gear, axis, values, vmin, target)
@@ -253,13 +334,14 @@ def limit_value(gear: Gear, axis: StudyAxis, *, speed: float, margin_: float = 1
     progress : callable, optional
         ``progress(stage, done, total)``.
     """
-    _check(speed, margin_, search=SEARCH)
+    speed, margin_, vmin = check_design(speed, margin_, vmin)
     if kind not in ("minimum", "maximum"):
-        raise ValueError(kind)
-    lo, _ = speed_range(gear, vmin, None)
+        raise InputError(f"kind: must be 'minimum' or 'maximum' (got {kind!r})")
+    points = check_number("points", points, integer=True)
+    if points < 2:
+        raise InputError(f"points: must be at least 2 (got {points})")
+    lo = _lowest(gear, vmin, speed, margin_, name="margin_", limit=True)
     target = margin_ * speed
-    if target <= lo:
-        raise InputError(f"speed: margin x speed = {target:g} m/s is not above vmin = {lo:g}")
     values = np.linspace(axis.start, axis.stop, points)
     report(progress, f"scanning {axis.name}", 0, None)
     ok = _passes(gear, axis, values, lo, target)
@@ -312,6 +394,16 @@ def limit_value(gear: Gear, axis: StudyAxis, *, speed: float, margin_: float = 1
                        scan=values, scan_critical_speed_m_s=np.where(
                            scan.stable_at_vmin, scan.critical_speed, np.nan),
                        scan_stable_at_vmin=scan.stable_at_vmin.copy(), at_range_end=at_end)
+
+
+def _pair(range_: Any) -> tuple[float, float]:
+    """``range_`` as ``(start, stop)`` floats; :class:`InputError` naming it."""
+    try:
+        lo, hi = range_
+    except (TypeError, ValueError):  # not iterable, or not two values
+        raise InputError(f"range_: must be a pair (start, stop) of numbers "
+                         f"(got {range_!r:.60})") from None
+    return check_number("range_", lo), check_number("range_", hi)
 
 
 def _beyond_accepted(gear: Gear, axis: StudyAxis, value: float) -> bool:
@@ -376,6 +468,7 @@ def minimum_damper(gear: Gear, *, speed: float, margin_: float = 1.0, param: str
         or without effect on the gear's linear equations; a range the gear does
         not accept.
     """
+    speed, margin_, vmin = check_design(speed, margin_, vmin)
     model = gear.model
     names = model.Parameters.names()
     declared = tuple(model.damping_parameters)
@@ -397,7 +490,7 @@ def minimum_damper(gear: Gear, *, speed: float, margin_: float = 1.0, param: str
                                and _accepts(gear, param, -1.0))
     reach = max(5 * abs(nominal), 1.0)
     default = (-reach, 0.0) if negative else (0.0, reach)
-    lo, hi = range_ if range_ is not None else default
+    lo, hi = _pair(range_) if range_ is not None else default
     note = (f"{param} is negative by the model's convention (more damping: more negative): the "
             "smallest damping is the largest passing value" if negative else "")
     axis = StudyAxis(param, model.Parameters.description(param) or param,
@@ -449,11 +542,12 @@ def maximum_strut(gear: Gear, *, speed: float, margin_: float = 1.0,
     -------
     LimitResult
     """
+    speed, margin_, vmin = check_design(speed, margin_, vmin)
     if "Lg" not in gear.model.Parameters.names():
         raise InputError(f"design strut: model {gear.model.name} has no strut height Lg "
                          "(use the xiao2025 model)")
     lg = gear.values()["Lg"]
-    lo, hi = range_ if range_ is not None else (lg / 4, 4 * lg)
+    lo, hi = _pair(range_) if range_ is not None else (lg / 4, 4 * lg)
     if lo <= 0:
         raise InputError(f"range_: strut heights must be positive (got {lo:g})")
     gear.check_scan("Lg", lo, hi, default=range_ is None)
