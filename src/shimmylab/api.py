@@ -597,7 +597,7 @@ def sweep(gear: _GearData, *, vmin: float | None = None, vmax: float | None = No
     --------
     >>> import shimmylab as sl
     >>> sw = sl.sweep(sl.load(), Csh=sl.linspace(50, 100, 2))
-    >>> sw.to_pandas()["critical_speed"].round(2).tolist()
+    >>> sw.to_pandas()["critical_speed_m_s"].round(2).tolist()
     [70.41, 151.61]
     """
     chunk = _chunk(chunk)

@@ -576,6 +576,8 @@ def test_critical_result_frame_and_dataset_hold_the_numbers_of_to_dict(table1, n
                 assert row[col] == want[col], col
     assert frame["speed_m_s"].min() == d["critical_speed_m_s"]
     assert frame["lyapunov_coefficient"].isna().all() is not nonlinear
+    units = frame.attrs.pop("units")  # column -> unit (docs/conventions.md); the rest to_dict
+    assert units["speed_m_s"] == "m/s" and units["crossing"] == "1"
     assert frame.attrs == {k: v for k, v in d.items() if k != "crossings"}
     ds = result.to_xarray()
     assert ds.to_dataframe().equals(frame)
@@ -613,6 +615,8 @@ def test_eigen_result_frame_dataset_and_json_hold_the_numbers_of_to_dict(table1)
         np.abs(frame["imag_rad_s"].to_numpy()) / (2 * np.pi), rel=1e-15)
     assert frame["damping_ratio"].to_numpy() == pytest.approx(
         -frame["real_1_s"] / np.hypot(frame["real_1_s"], frame["imag_rad_s"]), rel=1e-12)
+    units = frame.attrs.pop("units")  # column -> unit (docs/conventions.md); the rest to_dict
+    assert units["real_1_s"] == "1/s" and units["label"] == "1"
     assert frame.attrs == {k: v for k, v in d.items() if k != "modes"}
     ds = result.to_xarray()
     assert ds.to_dataframe().equals(frame)

@@ -135,16 +135,19 @@ def test_results_are_typed_and_tabular(result):
     d = result.to_dict()
     assert d["xname"] == "V" and d["yunit"] == "N" and len(d["points"]) == 4
     df = result.to_pandas()
-    # l1 with <q, q> = 1 over states in m, rad, m/s, rad/s is not dimensionless: labelled
-    # "state-scaled", its meaning in attrs (was "l1 [-]")
-    assert list(df.columns) == ["curve", "kind", "mode", "V [m/s]", "Fz [N]",
-                                "frequency [Hz]", "l1 [state-scaled]", "criticality"]
+    # l1 with <q, q> = 1 over states in m, rad, m/s, rad/s is not dimensionless: its unit
+    # "state-scaled" (no SI suffix), its meaning in attrs (was "l1 [-]")
+    assert list(df.columns) == ["curve", "kind", "mode", "V", "Fz", "frequency_hz", "l1",
+                                "criticality"]
+    assert df.attrs["units"]["V"] == "m/s" and df.attrs["units"]["Fz"] == "N"
+    assert df.attrs["units"]["l1"] == "state-scaled"
     assert "only its sign" in df.attrs["l1"] and "<q, q> = 1" in df.attrs["l1"]
     assert len(df) == sum(len(c.x) for c in result.curves)
     assert set(df["criticality"]) == {"supercritical", "subcritical"}
     pts = result.points_frame()
     assert list(pts["kind"]) == [p.kind for p in result.points]
-    assert "l1 [state-scaled]" in pts.columns and "only its sign" in pts.attrs["l1"]
+    assert "l1" in pts.columns and "only its sign" in pts.attrs["l1"]
+    assert pts.attrs["units"]["l1"] == "state-scaled" and "residual_1_s" in pts.columns
 
 
 def test_no_lyapunov_gives_hh_only(gear7):

@@ -39,7 +39,7 @@ def test_matrix_pencil_recovers_two_damped_modes():
     assert m2.frequency_hz == pytest.approx(40 * np.sqrt(0.99), rel=1e-3)
     assert m2.damping_ratio == pytest.approx(0.1, rel=1e-2)
     assert modes.rank == 8 and modes.svd == "truncated" and modes.samples == 3000
-    assert list(modes.to_pandas().columns) == ["frequency_hz", "damping_ratio", "amplitude"]
+    assert list(modes.to_pandas().columns) == ["frequency_hz", "damping_ratio", "amplitude_m_s"]
 
 
 def test_truncated_svd_agrees_with_the_full_svd(seed_campaign):

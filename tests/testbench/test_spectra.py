@@ -154,8 +154,9 @@ def test_typed_results():
     assert len(s.to_dict()["amplitude"]) == s.frequency.size
     peaks = find_peaks(s, count=2)
     df = peaks.to_pandas()
-    assert list(df.columns) == ["frequency_hz", "amplitude", "prominence", "bin", "noise_floor"]
-    assert df["amplitude"].iloc[0] == peaks[0].amplitude
+    assert list(df.columns) == ["frequency_hz", "amplitude_m_s", "prominence_m_s", "bin",
+                                "noise_floor_m_s"]
+    assert df["amplitude_m_s"].iloc[0] == peaks[0].amplitude
     assert peaks.to_dict()["peaks"][0]["frequency_hz"] == peaks[0].frequency_hz
 
 

@@ -47,7 +47,7 @@ from shimmylab.linear.eigen import (
 )
 from shimmylab.linear.hopf import criticality
 from shimmylab.models import Gear, PolyMatrix, load_source
-from shimmylab.results import Result
+from shimmylab.results import Result, unit_frame
 
 __all__ = [
     "Crossing",
@@ -238,7 +238,9 @@ class CriticalSpeedResult(Result):
             ``criticality`` (None where there is none), ``lyapunov_coefficient``
             (state-scaled, NaN where there is none), ``mode``. The other fields
             (model, source, speed range, critical speed, ...) are in ``attrs``
-            as in :meth:`to_dict`. No crossing: an empty frame with these columns.
+            as in :meth:`to_dict`, and ``attrs["units"]`` maps every column and
+            the index to its unit ("1" when unitless; docs/conventions.md). No
+            crossing: an empty frame with these columns.
         """
         import pandas as pd
 
@@ -249,7 +251,7 @@ class CriticalSpeedResult(Result):
         frame = frame.astype({"speed_m_s": float, "frequency_hz": float, "slope_1_m": float,
                               "unstable_after": int, "lyapunov_coefficient": float})
         frame.attrs = {k: v for k, v in self.to_dict().items() if k != "crossings"}
-        return frame
+        return unit_frame(frame, {"crossing": "1", **self._UNITS})
 
     def to_xarray(self) -> Any:
         """The crossings as an :class:`xarray.Dataset` over dimension ``crossing``.
@@ -396,7 +398,7 @@ class EigenResult(Result):
             ``frequency_hz`` [Hz], ``damping_ratio`` [-], and with mode shapes
             ``label`` and ``dominant`` (the shapes themselves: :attr:`shapes`).
             ``attrs``: ``speed_m_s``, ``stable``, ``verdict``, ``axis_tol_1_s``,
-            ``equilibrium``.
+            ``equilibrium`` and ``units`` (column or index -> unit, "1" when unitless).
         """
         import pandas as pd
 
@@ -412,7 +414,7 @@ class EigenResult(Result):
         frame.attrs = {"speed_m_s": self.speed_m_s, "stable": self.stable,
                        "verdict": self.verdict, "axis_tol_1_s": self.axis_tol_1_s,
                        "equilibrium": dict(self.equilibrium)}
-        return frame
+        return unit_frame(frame, {"mode": "1", **self._UNITS})
 
     def to_xarray(self) -> Any:
         """The modes as an :class:`xarray.Dataset` over dimension ``mode``.

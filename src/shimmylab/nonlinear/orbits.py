@@ -45,7 +45,7 @@ from shimmylab.nonlinear.simulation import (
     integrate_ensemble,
     primary_state,
 )
-from shimmylab.results import DatasetResult, Result
+from shimmylab.results import DatasetResult, Result, dataset_frame
 
 if TYPE_CHECKING:  # xarray and scipy.integrate are imported where used: a branch by
     import xarray as xr  # collocation needs neither (0.5 s of a 1 s process)
@@ -461,8 +461,13 @@ class SteadyStates(Result):
             attrs={"t_end_s": self.t_end})
 
     def to_pandas(self) -> Any:
-        """One row per run."""
-        return self.to_xarray().to_dataframe()
+        """One row per run, indexed by ``V`` [m/s] and ``initial_amplitude_rad``.
+
+        Columns ``amplitude_rad``, ``frequency_hz``, ``diverged`` (docs/conventions.md:
+        a derived quantity carries its unit as a suffix, the speed axis is ``V``);
+        ``attrs["units"]`` maps every column and index level to its unit.
+        """
+        return dataset_frame(self.to_xarray(), keep=(), rename={"speed": "V"})
 
 
 def brute_force_cycles(gear: Gear, speeds: np.ndarray, amplitudes: np.ndarray, *,
@@ -564,7 +569,9 @@ class BifurcationResult(DatasetResult):
         [rad] (max |shimmy angle - equilibrium| over the orbit), ``frequency``
         [Hz], ``stable``, ``max_multiplier`` (largest nontrivial |Floquet
         multiplier|); the Hopf points, folds, bifurcations of cycles, the method and
-        the branch ends in the attributes.
+        the branch ends in the attributes. :meth:`to_pandas` names the continuation
+        variable ``V`` or the parameter, the others with their units (``amplitude_rad``,
+        ``frequency_hz``; docs/conventions.md).
     branches : list of PeriodicBranch
         The branches, with every orbit's Floquet multipliers and why each ended.
     hopf_points : list of float
@@ -586,6 +593,11 @@ class BifurcationResult(DatasetResult):
     speed_m_s: float | None
     equilibrium: list[tuple[float, float, bool]] = field(default_factory=list)
     _figure = "shimmylab.plots.nonlinear:bifurcation_figure"
+    #: the frame names the continuation variable as the model does: ``V`` or the parameter
+    _frame_rename = {"speed": "V"}
+
+    def _frame_keep(self) -> list[str]:
+        return [*map(str, self.dataset.coords), self.parameter]
 
 
 def bifurcation(gear: Gear, *, param: str = "V", start: float | None = None,

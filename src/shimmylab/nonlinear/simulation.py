@@ -36,7 +36,7 @@ from shimmylab._io import Progress, report
 from shimmylab.errors import InputError, suggest
 from shimmylab.linear.stability import MAX_SPEED, eigenvalues, has_inverse_speed, linearise
 from shimmylab.models import Gear, parse_number
-from shimmylab.results import Result
+from shimmylab.results import Result, unit_frame
 
 if TYPE_CHECKING:  # imported where used (not needed by the limit-cycle solvers)
     import xarray as xr
@@ -328,8 +328,15 @@ class SimulationResult(Result):
                    else self.diverged_at_s})
 
     def to_pandas(self) -> Any:
-        """Time x state as a :class:`pandas.DataFrame` indexed by time [s]."""
-        return self.to_xarray().to_dataframe()
+        """Time x state as a :class:`pandas.DataFrame` indexed by time ``t_s`` [s].
+
+        One column per state, named with the suffix of its SI unit (``y_m``,
+        ``theta_rad``, ``theta_dot_rad_s``; docs/conventions.md); ``attrs["units"]``
+        maps every column and the index to its unit.
+        """
+        frame = self.to_xarray().to_dataframe()
+        units = self.state_units or ("",) * len(self.state_names)
+        return unit_frame(frame, {"t": "s", **dict(zip(self.state_names, units, strict=True))})
 
     def rows(self):
         """CSV rows: t, then the states."""

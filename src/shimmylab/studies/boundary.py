@@ -42,7 +42,7 @@ from shimmylab.linear.eigen import mode_shapes
 from shimmylab.linear.stability import MAX_SPEED, check_speed_range, critical_speeds_batch
 from shimmylab.models import Gear
 from shimmylab.models.base import PolyMatrix
-from shimmylab.results import Result
+from shimmylab.results import Result, unit_frame
 from shimmylab.studies.maps import SPEED, Mapper, _eigvals, _split_axes
 from shimmylab.studies.sweeps import GridAxis
 
@@ -266,9 +266,10 @@ class HopfCurves(Result):
     def to_pandas(self) -> Any:
         """The curves' points, one row each: curve, kind, mode, x, y, frequency, l1, criticality.
 
-        ``mode`` is the point's own (:attr:`BoundaryCurve.modes`). Column names carry
-        the units (``V [m/s]``, ``frequency [Hz]``, ``l1 [state-scaled]``: :data:`L1_UNIT`);
-        ``attrs["l1"]`` is :data:`L1_NOTE`.
+        ``mode`` is the point's own (:attr:`BoundaryCurve.modes`). Columns named by the
+        frame rule (docs/conventions.md): the axes as the model names them (``V``,
+        ``Csh``), ``frequency_hz``, ``l1`` (no SI unit: :data:`L1_UNIT`); ``attrs["units"]``
+        maps every column to its unit and ``attrs["l1"]`` is :data:`L1_NOTE`.
         """
         import pandas as pd
 
@@ -277,27 +278,30 @@ class HopfCurves(Result):
                 for k, (x, y, f, crit, mode) in enumerate(zip(c.x, c.y, c.frequency,
                                                               c.criticality, c.point_modes,
                                                               strict=True))]
-        frame = pd.DataFrame(rows, columns=["curve", "kind", "mode",
-                                            f"{self.xname} [{self.xunit}]",
-                                            f"{self.yname} [{self.yunit}]", "frequency [Hz]",
-                                            f"l1 [{L1_UNIT}]", "criticality"])
+        frame = pd.DataFrame(rows, columns=["curve", "kind", "mode", self.xname, self.yname,
+                                            "frequency", "l1", "criticality"])
         frame.attrs["l1"] = L1_NOTE
-        return frame
+        return unit_frame(frame, {"curve": "1", "kind": "", "mode": "", self.xname: self.xunit,
+                                  self.yname: self.yunit, "frequency": "Hz", "l1": L1_UNIT,
+                                  "criticality": ""}, keep=[self.xname, self.yname])
 
     def points_frame(self) -> Any:
-        """The codimension-two points as a DataFrame (units in the column names; ``l1``'s,
-        :data:`L1_UNIT`, explained in ``attrs["l1"]``)."""
+        """The codimension-two points as a DataFrame, named as :meth:`to_pandas` (``kind``,
+        the axes, ``frequency_hz``, ``frequency2_hz``, ``curves``, ``l1``,
+        ``residual_1_s``); ``attrs["units"]`` and ``attrs["l1"]`` as there."""
         import pandas as pd
 
         frame = pd.DataFrame(
             [(p.kind, p.x, p.y, p.frequency_hz[0],
               p.frequency_hz[1] if len(p.frequency_hz) > 1 else np.nan,
               " ".join(map(str, p.curves)), p.l1, p.residual) for p in self.points],
-            columns=["kind", f"{self.xname} [{self.xunit}]", f"{self.yname} [{self.yunit}]",
-                     "frequency [Hz]", "frequency2 [Hz]", "curves", f"l1 [{L1_UNIT}]",
-                     "residual [1/s]"])
+            columns=["kind", self.xname, self.yname, "frequency", "frequency2", "curves", "l1",
+                     "residual"])
         frame.attrs["l1"] = L1_NOTE
-        return frame
+        return unit_frame(frame, {"kind": "", self.xname: self.xunit, self.yname: self.yunit,
+                                  "frequency": "Hz", "frequency2": "Hz", "curves": "",
+                                  "l1": L1_UNIT, "residual": "1/s"},
+                          keep=[self.xname, self.yname])
 
     def subcritical_fraction(self) -> float:
         """Fraction of the Hopf curves' points where the onset is subcritical [-].

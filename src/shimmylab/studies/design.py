@@ -29,7 +29,7 @@ from shimmylab.linear.stability import (
     critical_speeds_batch,
 )
 from shimmylab.models import Gear
-from shimmylab.results import Result
+from shimmylab.results import Result, unit_frame
 from shimmylab.studies.oneparam import StudyAxis, study_axes
 
 __all__ = ["MarginResult", "LimitResult", "check_design", "margin", "limit_value",
@@ -267,12 +267,16 @@ class LimitResult(Result):
         return d
 
     def to_pandas(self) -> Any:
-        """The scan: parameter value, critical speed [m/s], stable at vmin."""
+        """The scan, one row per scanned value: the parameter (column named as it,
+        ``Csh``), ``critical_speed_m_s`` [m/s], ``stable_at_vmin``; ``attrs["units"]``
+        maps every column to its unit (docs/conventions.md)."""
         import pandas as pd
 
-        return pd.DataFrame({f"{self.parameter} [{self.unit}]": self.scan,
-                             "critical_speed [m/s]": self.scan_critical_speed_m_s,
-                             "stable_at_vmin [-]": self.scan_stable_at_vmin})
+        frame = pd.DataFrame({self.parameter: self.scan,
+                              "critical_speed_m_s": self.scan_critical_speed_m_s,
+                              "stable_at_vmin": self.scan_stable_at_vmin})
+        return unit_frame(frame, {self.parameter: self.unit, "critical_speed_m_s": "m/s",
+                                  "stable_at_vmin": ""}, keep=[self.parameter])
 
 
 def _scan(gear: Gear, axis: StudyAxis, values: np.ndarray, vmin: float,

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numbers
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -34,7 +34,7 @@ from shimmylab.linear.eigen import crossing_eigenvalue, eigen_derivative, eigen_
 from shimmylab.linear.stability import critical_speeds_batch, speed_range
 from shimmylab.models import Gear
 from shimmylab.models.base import AxisSpec
-from shimmylab.results import Result
+from shimmylab.results import PER_ROW, Result, unit_frame
 from shimmylab.studies.boundary import HopfCurves, hopf_curves
 from shimmylab.studies.maps import SPEED, stability_map
 from shimmylab.studies.sweeps import (
@@ -695,11 +695,28 @@ class StudySummary(Result):
     rows: list[StudyRow]
     rules: dict[str, str]
 
+    #: units of the :meth:`to_pandas` columns; a row's axis values are in its ``unit``
+    _UNITS = {"parameter": "", "label": "", "unit": "", "nominal": f"{PER_ROW}unit",
+              "critical_speed_m_s": "m/s", "dVcr_dp": f"{PER_ROW}m/s per unit",
+              "elasticity": "1", "direction": "", "effect": "", "range_start": f"{PER_ROW}unit",
+              "range_stop": f"{PER_ROW}unit", "critical_speed_min_m_s": "m/s",
+              "critical_speed_max_m_s": "m/s", "no_crossing": "", "note": "",
+              "critical_speed_min_at": f"{PER_ROW}unit", "critical_speed_max_at": f"{PER_ROW}unit"}
+
     def to_pandas(self) -> Any:
-        """One row per axis, as a :class:`pandas.DataFrame`."""
+        """One row per axis, as a :class:`pandas.DataFrame`.
+
+        The columns of :class:`StudyRow` (named as in :meth:`StudyRow.to_dict`, the unit
+        in the name: ``critical_speed_m_s``). The axes differ in unit from row to row, so
+        the axis values (``nominal``, ``range_start``, ``range_stop``, ``*_at``) carry no
+        suffix: ``attrs["units"]`` gives them as ``"per row: unit"`` (the row's ``unit``
+        column) and ``dVcr_dp`` as ``"per row: m/s per unit"`` (docs/conventions.md).
+        """
         import pandas as pd
 
-        return pd.DataFrame([r.to_dict() for r in self.rows])
+        frame = pd.DataFrame([r.to_dict() for r in self.rows],
+                             columns=[f.name for f in fields(StudyRow)])
+        return unit_frame(frame, self._UNITS)
 
     def to_markdown(self) -> str:
         """The table as Markdown, with the notes and rules under it."""

@@ -1257,6 +1257,12 @@ class MonteCarloResult(DatasetResult):
     sampler: str
     _figure = "shimmylab.plots.uncertainty:cdf_figure"
 
+    def _frame_keep(self) -> list[str]:
+        # the sampled inputs (over ``sample`` only) are parameters: named as the model does
+        ds = self.dataset
+        return [*map(str, ds.coords), *(str(k) for k, v in ds.data_vars.items()
+                                        if v.dims == ("sample",))]
+
     def case(self, name: str = "tolerances") -> CaseSummary:
         """The summary of one case.
 

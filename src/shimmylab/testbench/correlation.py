@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -35,7 +35,7 @@ import numpy as np
 from shimmylab.errors import InputError
 from shimmylab.linear.stability import critical_speeds, eigenvalues
 from shimmylab.models import Gear
-from shimmylab.results import jsonable
+from shimmylab.results import PER_ROW, jsonable, unit_frame
 from shimmylab.testbench._checks import OptionError, band, choice, esc, integer, number
 from shimmylab.testbench.files import Channel, Run
 
@@ -92,6 +92,8 @@ class ModeSet:
         Samples analysed.
     svd : {"truncated", "full"}
         Route to the singular triplets.
+    unit : str
+        SI unit of the record, so of the modes' amplitudes ("" if not known).
     """
 
     modes: tuple[Mode, ...]
@@ -100,6 +102,7 @@ class ModeSet:
     rank: int
     samples: int
     svd: str
+    unit: str = ""
 
     def __iter__(self):
         return iter(self.modes)
@@ -117,11 +120,16 @@ class ModeSet:
         return jsonable(d)
 
     def to_pandas(self):
-        """A :class:`pandas.DataFrame`, one row per mode."""
+        """A :class:`pandas.DataFrame`, one row per mode: ``frequency_hz``,
+        ``damping_ratio``, ``amplitude`` with the suffix of :attr:`unit`
+        (``amplitude_m_s``); ``attrs["units"]`` maps every column to its unit
+        (docs/conventions.md)."""
         import pandas as pd
 
-        return pd.DataFrame([asdict(m) for m in self.modes],
-                            columns=["frequency_hz", "damping_ratio", "amplitude"])
+        frame = pd.DataFrame([asdict(m) for m in self.modes],
+                             columns=["frequency_hz", "damping_ratio", "amplitude"])
+        return unit_frame(frame, {"frequency_hz": "Hz", "damping_ratio": "1",
+                                  "amplitude": self.unit})
 
 
 def _leading_svd(y: np.ndarray, k: int, how: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -225,7 +233,7 @@ def identify_modes(channel: Channel, *, order: int = 8, fmin: float = 0.5,
         zeta = -si.real / abs(si)
         modes.append(Mode(float(f), float(zeta), float(2 * abs(ai))))
     return ModeSet(tuple(sorted(modes, key=lambda m: -m.amplitude)), channel.source, order,
-                   rank, n, svd)
+                   rank, n, svd, channel.unit)
 
 
 # ----------------------------------------------------------------- extrapolation
@@ -302,12 +310,16 @@ class DampingExtrapolation:
                          "damping_ratios": list(self.damping_ratios)})
 
     def to_pandas(self):
-        """A :class:`pandas.DataFrame` of the fitted points and the fit at each."""
+        """A :class:`pandas.DataFrame` of the fitted points and the fit at each:
+        ``speed_m_s``, ``damping_ratio``, ``fitted_damping_ratio``; ``attrs["units"]``
+        maps every column to its unit (docs/conventions.md)."""
         import pandas as pd
 
         v = np.asarray(self.speeds_m_s, dtype=float)
-        return pd.DataFrame({"speed_m_s": v, "damping_ratio": list(self.damping_ratios),
-                             "fitted_damping_ratio": np.polyval(self.coefficients, v)})
+        frame = pd.DataFrame({"speed_m_s": v, "damping_ratio": list(self.damping_ratios),
+                              "fitted_damping_ratio": np.polyval(self.coefficients, v)})
+        return unit_frame(frame, {"speed_m_s": "m/s", "damping_ratio": "1",
+                                  "fitted_damping_ratio": "1"})
 
 
 def _zero_std(coef: np.ndarray, cov: np.ndarray, vc: float) -> float:
@@ -526,15 +538,21 @@ class Calibration:
                          "residual_rms": self.residual_rms, "evaluations": self.evaluations})
 
     def to_pandas(self):
-        """A :class:`pandas.DataFrame`, one row per parameter."""
+        """A :class:`pandas.DataFrame`, one row per parameter: ``name``, ``value``,
+        ``std``, ``ci95_low``, ``ci95_high``, ``unit``. The parameters differ in unit
+        from row to row, so the values carry no suffix: ``attrs["units"]`` gives them
+        as ``"per row: unit"`` (the row's ``unit`` column; docs/conventions.md)."""
         import pandas as pd
 
         rows = [{**asdict(p), "ci95_low": p.ci95[0], "ci95_high": p.ci95[1]}
                 for p in self.parameters]
         for r in rows:
             del r["ci95"]
-        return pd.DataFrame(rows, columns=["name", "value", "std", "ci95_low", "ci95_high",
-                                           "unit"])
+        frame = pd.DataFrame(rows, columns=["name", "value", "std", "ci95_low", "ci95_high",
+                                            "unit"])
+        row = f"{PER_ROW}unit"
+        return unit_frame(frame, {"name": "", "value": row, "std": row, "ci95_low": row,
+                                  "ci95_high": row, "unit": ""})
 
 
 def _speeds_text(speeds: Iterable[float]) -> str:
@@ -706,11 +724,14 @@ class ModeTrack:
         The tracked mode at each speed.
     files : tuple of str
         The run files.
+    units : tuple of str
+        SI unit of each run's record, so of its mode's amplitude (empty if not known).
     """
 
     speeds_m_s: tuple[float, ...]
     modes: tuple[Mode, ...]
     files: tuple[str, ...]
+    units: tuple[str, ...] = ()
 
     def __iter__(self):
         return iter(self.modes)
@@ -728,13 +749,22 @@ class ModeTrack:
                                                      strict=True)]})
 
     def to_pandas(self):
-        """A :class:`pandas.DataFrame`, one row per run."""
+        """A :class:`pandas.DataFrame`, one row per run: ``speed_m_s``, ``file``,
+        ``frequency_hz``, ``damping_ratio`` and ``amplitude`` with the suffix of the
+        records' unit (``amplitude_m_s``; records of different units: ``amplitude``
+        and a ``unit`` column, its unit ``"per row: unit"``); ``attrs["units"]`` maps
+        every column to its unit (docs/conventions.md)."""
         import pandas as pd
 
         runs = [{"speed_m_s": v, "file": f, **asdict(m)}
                 for v, m, f in zip(self.speeds_m_s, self.modes, self.files, strict=True)]
-        return pd.DataFrame(runs, columns=["speed_m_s", "file", "frequency_hz", "damping_ratio",
-                                     "amplitude"])
+        frame = pd.DataFrame(runs, columns=["speed_m_s", "file", "frequency_hz",
+                                            "damping_ratio", "amplitude"])
+        units = {"speed_m_s": "m/s", "file": "", "frequency_hz": "Hz", "damping_ratio": "1"}
+        if len(set(self.units)) > 1:
+            frame["unit"] = list(self.units)
+            return unit_frame(frame, {**units, "amplitude": f"{PER_ROW}unit", "unit": ""})
+        return unit_frame(frame, {**units, "amplitude": self.units[0] if self.units else ""})
 
 
 def track_mode(runs: Sequence[Run], *, order: int = 8, fmin: float = 0.5,
@@ -759,8 +789,10 @@ def track_mode(runs: Sequence[Run], *, order: int = 8, fmin: float = 0.5,
     ModeTrack
     """
     track: list[Mode] = []
+    units: list[str] = []
     for i, run in enumerate(runs):
         modes = identify_modes(run.load(), order=order, fmin=fmin, fmax=fmax, svd=svd)
+        units.append(modes.unit)
         if not modes:
             raise InputError(f"{run.file}: no decaying mode identified in the band")
         if not track:
@@ -768,7 +800,8 @@ def track_mode(runs: Sequence[Run], *, order: int = 8, fmin: float = 0.5,
         else:
             track.append(min(modes, key=lambda m: abs(m.frequency_hz - track[-1].frequency_hz)))
         _tell(progress, "identifying modes", i + 1, len(runs))
-    return ModeTrack(tuple(r.speed_m_s for r in runs), tuple(track), tuple(r.file for r in runs))
+    return ModeTrack(tuple(r.speed_m_s for r in runs), tuple(track), tuple(r.file for r in runs),
+                     tuple(units))
 
 
 # ----------------------------------------------------------------- correlation
@@ -876,15 +909,22 @@ class CorrelationResult:
         return jsonable(out)
 
     def to_pandas(self):
-        """A :class:`pandas.DataFrame` of the rows (calibrated model columns added)."""
+        """A :class:`pandas.DataFrame` of the rows (calibrated model columns added), named
+        as :class:`CorrelationRow`'s fields (``speed_m_s``, ``test_frequency_hz``, ...);
+        ``attrs["units"]`` maps every column to its unit (docs/conventions.md)."""
         import pandas as pd
 
-        df = pd.DataFrame([asdict(r) for r in self.rows])
+        df = pd.DataFrame([asdict(r) for r in self.rows],
+                          columns=[f.name for f in fields(CorrelationRow)])
+        units = {"speed_m_s": "m/s", "test_frequency_hz": "Hz", "test_damping_ratio": "1",
+                 "model_frequency_hz": "Hz", "model_damping_ratio": "1", "file": "",
+                 "matched": "1"}
         if self.calibrated_rows:
             df["calibrated_frequency_hz"] = [r.model_frequency_hz for r in self.calibrated_rows]
             df["calibrated_damping_ratio"] = [r.model_damping_ratio
                                               for r in self.calibrated_rows]
-        return df
+            units |= {"calibrated_frequency_hz": "Hz", "calibrated_damping_ratio": "1"}
+        return unit_frame(df, units)
 
 
 MAX_RATIO = 1.5

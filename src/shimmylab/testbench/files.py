@@ -69,6 +69,7 @@ from typing import Any
 import numpy as np
 
 from shimmylab.errors import InputError, suggest
+from shimmylab.results import unit_frame
 from shimmylab.testbench._checks import OptionError, choice, esc
 
 __all__ = ["Unit", "Channel", "Recording", "Run", "Campaign", "read_uff", "write_uff", "read_csv",
@@ -214,11 +215,15 @@ class Channel:
         return out
 
     def to_pandas(self):
-        """The samples as a :class:`pandas.Series` indexed by time ``t_s`` [s]."""
+        """The samples as a :class:`pandas.Series` indexed by time ``t_s`` [s], named
+        ``<name>_<unit>`` (``acc1_m_s2``: the channel's name with the suffix of its SI
+        unit, docs/conventions.md); ``attrs["units"]`` maps the name and the index to
+        their units, ``attrs["channel"]`` is the channel's name."""
         import pandas as pd
 
-        return pd.Series(self.data, index=pd.Index(self.t, name="t_s"),
-                         name=f"{self.name} [{self.unit}]")
+        series = pd.Series(self.data, index=pd.Index(self.t, name="t_s"), name=self.name)
+        series.attrs["channel"] = self.name
+        return unit_frame(series, {"t_s": "s", self.name: self.unit})
 
     def to_xarray(self):
         """The samples as an :class:`xarray.DataArray` over ``t`` [s], units in attrs."""
@@ -295,12 +300,18 @@ class Recording:
     def to_pandas(self):
         """A :class:`pandas.DataFrame` of the channels over time ``t_s`` [s].
 
-        Channels of different lengths or sample intervals are aligned on time
+        One column per channel, named as :meth:`Channel.to_pandas` names it
+        (``acc1_m_s2``); ``attrs["units"]`` maps every column and the index to its
+        unit. Channels of different lengths or sample intervals are aligned on time
         (missing samples NaN).
         """
         import pandas as pd
 
-        return pd.concat([c.to_pandas() for c in self.channels], axis=1)
+        series = [c.to_pandas() for c in self.channels]
+        frame = pd.concat(series, axis=1)
+        frame.attrs = {"source": self.path,
+                       "units": {k: v for s in series for k, v in s.attrs["units"].items()}}
+        return frame
 
     def to_xarray(self):
         """An :class:`xarray.Dataset`, one variable per channel (its own time axis
@@ -851,10 +862,16 @@ class Campaign:
         return {"path": self.path, "runs": [r.to_dict() for r in self.runs]}
 
     def to_pandas(self):
-        """A :class:`pandas.DataFrame`, one row per run (speed in m/s)."""
+        """A :class:`pandas.DataFrame`, one row per run: ``file``, ``channel``,
+        ``speed_m_s`` [m/s], ``notes``, ``test``, ``quantity``; ``attrs["units"]`` maps
+        every column to its unit (docs/conventions.md)."""
         import pandas as pd
 
-        return pd.DataFrame([r.to_dict() for r in self.runs])
+        frame = pd.DataFrame([r.to_dict() for r in self.runs],
+                             columns=["file", "channel", "speed_m_s", "notes", "test",
+                                      "quantity"])
+        return unit_frame(frame, {"file": "", "channel": "", "speed_m_s": "m/s", "notes": "",
+                                  "test": "", "quantity": ""})
 
 
 def read_manifest(path: str) -> Campaign:

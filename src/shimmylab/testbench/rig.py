@@ -37,7 +37,7 @@ from shimmylab.errors import InputError
 from shimmylab.linear.stability import MAX_SPEED
 from shimmylab.models import Gear
 from shimmylab.nonlinear.simulation import MAX_ROWS, divergence_limits, simulate
-from shimmylab.results import jsonable
+from shimmylab.results import jsonable, unit_frame
 from shimmylab.testbench._checks import OptionError, esc, integer, number
 from shimmylab.testbench.files import MIN_SAMPLES, Channel, write_csv, write_uff
 
@@ -140,11 +140,15 @@ class RigCampaign:
                          "runs": [r.to_dict() for r in self.runs]})
 
     def to_pandas(self):
-        """A :class:`pandas.DataFrame`, one row per file."""
+        """A :class:`pandas.DataFrame`, one row per file: ``speed_m_s``, ``file``,
+        ``test``, ``rotation_hz``; ``attrs["units"]`` maps every column to its unit
+        (docs/conventions.md)."""
         import pandas as pd
 
-        return pd.DataFrame([asdict(r) for r in self.runs],
-                            columns=["speed_m_s", "file", "test", "rotation_hz"])
+        frame = pd.DataFrame([asdict(r) for r in self.runs],
+                             columns=["speed_m_s", "file", "test", "rotation_hz"])
+        return unit_frame(frame, {"speed_m_s": "m/s", "file": "", "test": "",
+                                  "rotation_hz": "Hz"})
 
 
 def _is_rig_folder(path: Path) -> bool:

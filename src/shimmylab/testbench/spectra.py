@@ -34,13 +34,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
 
 from shimmylab.errors import InputError
-from shimmylab.results import jsonable
+from shimmylab.results import jsonable, unit_frame, unit_suffix
 from shimmylab.testbench._checks import OptionError, band, choice, integer, number
 from shimmylab.testbench.files import MIN_SAMPLES, QUANTITIES, UNITS, Channel, Run, _check_samples
 
@@ -56,10 +56,6 @@ _FLOOR_QUANTILE = 25.0  # percent: the running lower quartile
 _FLOOR_WIDTH = 0.05     # of the band's bins (at least _FLOOR_MIN_BINS)
 _FLOOR_MIN_BINS = 41
 _ORDER = {"displacement": 0, "velocity": 1, "acceleration": 2}
-
-
-def _slug(unit: str) -> str:
-    return unit.replace("/", "_").replace("^", "")
 
 
 @dataclass(frozen=True)
@@ -112,11 +108,14 @@ class Spectrum:
                          "amplitude": self.amplitude.tolist()})
 
     def to_pandas(self):
-        """A :class:`pandas.Series` of amplitudes indexed by ``frequency_hz``."""
+        """A :class:`pandas.Series` of amplitudes indexed by ``frequency_hz``, named
+        ``<quantity>_amplitude_<unit>`` (``velocity_amplitude_m_s``); ``attrs["units"]``
+        maps the name and the index to their units (docs/conventions.md)."""
         import pandas as pd
 
-        return pd.Series(self.amplitude, index=pd.Index(self.frequency, name="frequency_hz"),
-                         name=f"{self.quantity}_amplitude_{_slug(self.unit)}")
+        series = pd.Series(self.amplitude, index=pd.Index(self.frequency, name="frequency_hz"),
+                           name=f"{self.quantity}_amplitude")
+        return unit_frame(series, {"frequency_hz": "Hz", series.name: self.unit})
 
     def to_xarray(self):
         """An :class:`xarray.DataArray` over ``frequency`` [Hz], settings in attrs."""
@@ -171,11 +170,16 @@ class PowerSpectrum:
                          "density": self.density.tolist()})
 
     def to_pandas(self):
-        """A :class:`pandas.Series` of the density indexed by ``frequency_hz``."""
+        """A :class:`pandas.Series` of the density indexed by ``frequency_hz``, named
+        ``<quantity>_psd_<unit>`` (``velocity_psd_m2_s2_hz`` for (m/s)^2/Hz);
+        ``attrs["units"]`` maps the name and the index to their units
+        (docs/conventions.md), ``attrs["channel"]`` is the channel's name."""
         import pandas as pd
 
-        return pd.Series(self.density, index=pd.Index(self.frequency, name="frequency_hz"),
-                         name=f"{self.channel} [{self.unit}]")
+        series = pd.Series(self.density, index=pd.Index(self.frequency, name="frequency_hz"),
+                           name=f"{self.quantity}_psd")
+        series.attrs["channel"] = self.channel
+        return unit_frame(series, {"frequency_hz": "Hz", series.name: self.unit})
 
     def to_xarray(self):
         """An :class:`xarray.DataArray` over ``frequency`` [Hz]."""
@@ -393,12 +397,17 @@ class PeakList:
                          "below_noise": [p.to_dict() for p in self.below_noise]})
 
     def to_pandas(self):
-        """A :class:`pandas.DataFrame`, one row per peak."""
+        """A :class:`pandas.DataFrame`, one row per peak: ``frequency_hz``, and
+        ``amplitude``, ``prominence`` and ``noise_floor`` with the suffix of
+        :attr:`unit` (``amplitude_m_s``), ``bin``; ``attrs["units"]`` maps every column
+        to its unit (docs/conventions.md)."""
         import pandas as pd
 
-        return pd.DataFrame([asdict(p) for p in self.peaks],
-                            columns=["frequency_hz", "amplitude", "prominence", "bin",
-                                     "noise_floor"])
+        names = ["frequency_hz", "amplitude", "prominence", "bin", "noise_floor"]
+        frame = pd.DataFrame([asdict(p) for p in self.peaks], columns=names)
+        return unit_frame(frame, {"frequency_hz": "Hz", "amplitude": self.unit,
+                                  "prominence": self.unit, "bin": "1",
+                                  "noise_floor": self.unit})
 
 
 def _window_kernel(window: str, delta: np.ndarray | float) -> np.ndarray:
@@ -621,7 +630,7 @@ class SummaryRow:
         -------
         float
         """
-        return getattr(self, f"{quantity}_amplitude_{_slug(UNITS[quantity])}")
+        return getattr(self, f"{quantity}_amplitude_{unit_suffix(UNITS[quantity])}")
 
     def frequency(self, quantity: str) -> float:
         """The frequency of the peak of ``quantity`` [Hz].
@@ -693,10 +702,19 @@ class CampaignSummary:
                          "rows": [r.to_dict() for r in self.rows]})
 
     def to_pandas(self):
-        """A :class:`pandas.DataFrame` of the rows (the ``summary.csv`` table)."""
+        """A :class:`pandas.DataFrame` of the rows (the ``summary.csv`` table), columns
+        named as :class:`SummaryRow`'s fields (the unit in the name:
+        ``velocity_amplitude_m_s``); ``attrs["units"]`` maps every column to its unit
+        (docs/conventions.md)."""
         import pandas as pd
 
-        return pd.DataFrame([asdict(r) for r in self.rows])
+        names = [f.name for f in fields(SummaryRow)]
+        frame = pd.DataFrame([asdict(r) for r in self.rows], columns=names)
+        units = {"speed_m_s": "m/s", "file": "", "channel": "",
+                 **{f"{q}_amplitude_{unit_suffix(UNITS[q])}": UNITS[q] for q in QUANTITIES},
+                 **{f"{q}_frequency_hz": "Hz" for q in QUANTITIES},
+                 **{f"{q}_{k}": "1" for q in QUANTITIES for k in ("ratio", "snr")}}
+        return unit_frame(frame, units)
 
     def to_markdown(self) -> str:
         """The summary as a Markdown table, with its conventions stated."""
@@ -804,7 +822,7 @@ def campaign_summary(runs: Iterable[Run], *, fmin: float = 0.0, fmax: float | No
             specs.append(s)
             found = find_peaks(s, count=1, fmin=lo, fmax=hi, min_snr=min_snr)
             peak = found[0] if found else None
-            values[f"{q}_amplitude_{_slug(UNITS[q])}"] = peak.amplitude if peak else math.nan
+            values[f"{q}_amplitude_{unit_suffix(UNITS[q])}"] = peak.amplitude if peak else math.nan
             values[f"{q}_frequency_hz"] = peak.frequency_hz if peak else math.nan
             values[f"{q}_snr"] = peak.snr if peak else math.nan
             if found.below_noise:
