@@ -502,11 +502,6 @@ def base_attrs(gear: Any) -> dict[str, Any]:
             **{f"option_{k}": v for k, v in gear.options.items()}}
 
 
-def unit_slug(unit: str) -> str:
-    """``"m/s"`` -> ``"m_s"``, ``"Hz"`` -> ``"hz"``: the unit suffix of JSON keys."""
-    return unit.lower().replace("/", "_").replace(" ", "").replace("^", "")
-
-
 #: units that mean "dimensionless" (a ratio, a count, a flag, a label)
 DIMENSIONLESS = ("", "1", "-")
 
@@ -527,7 +522,7 @@ def column(name: str, unit: str | None) -> str:
     return f"{name} [{'-' if u in DIMENSIONLESS else u}]"
 
 
-#: unit suffixes of shimmylab's JSON keys (:func:`unit_slug`), longest first
+#: unit suffixes of shimmylab's JSON keys (:func:`shimmylab.results.unit_suffix`), longest first
 _KEY_UNITS = (("_m_s2", "m/s^2"), ("_1_m", "1/m"), ("_1_s", "1/s"), ("_m_s", "m/s"),
               ("_hz", "Hz"), ("_rad", "rad"), ("_deg", "deg"), ("_pa", "Pa"), ("_m", "m"),
               ("_s", "s"))
