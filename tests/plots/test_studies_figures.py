@@ -236,3 +236,115 @@ def test_legend_promises_no_subcritical_stretch_the_figure_does_not_draw():
         "partly subcritical"
     assert _criticality_words(SimpleNamespace(subcritical=~np.ones(4, bool),
                                               others_unstable=inside)) == "supercritical"
+
+
+def _study_lines(fig):
+    """The critical-speed line, the dashed mode-change lines and the frequency line."""
+    top, bottom = fig.axes[0], fig.axes[1]
+    (speed,) = [ln for ln in top.get_lines() if ln.get_label() == "critical speed"]
+    dashed = [ln for ln in top.get_lines() if ln.get_linestyle() == "--"]
+    (freq,) = [ln for ln in bottom.get_lines() if len(ln.get_xdata()) > 2]
+    return speed, dashed, freq
+
+
+def test_study_figure_draws_the_corner_at_the_located_switch():
+    """study-Lg.png stopped the curve at Lg = 0.5125 m (156.4 m/s), restarted it at 0.525 m
+    (154.8 m/s) and put the "critical mode changes" line at the cell's middle, 0.51875 m.
+    The critical speed is continuous with a corner at the Hopf-Hopf point, where the
+    continued (V, Lg) boundary puts it (158.894 m/s at Lg = 0.5185 m): the curve runs
+    through it, unbroken, and the dashed line is there; the frequency curve breaks there
+    (two modes)."""
+    import shimmylab as sl
+    from shimmylab.plots.studies import study_figure
+    from shimmylab.studies.oneparam import one_parameter, study_axes
+
+    gear = sl.load()
+    axis = next(a for a in study_axes(gear) if a.name == "Lg")
+    ds = one_parameter(gear, axis)
+    hh = next(p for p in gear.hopf_curves(V=sl.linspace(0, 200, 2), Lg=sl.linspace(0.25, 1, 2),
+                                          lyapunov=False).points if p.kind == "HH")
+    speed, dashed, freq = _study_lines(study_figure(ds, axis))
+    x, v = np.asarray(speed.get_xdata(), float), np.asarray(speed.get_ydata(), float)
+    assert np.all(np.isfinite(v))  # no gap anywhere
+    near = (x > 0.45) & (x < 0.6)
+    k = int(np.argmax(np.where(near, v, -np.inf)))
+    assert x[k] == pytest.approx(hh.y, rel=1e-6) and v[k] == pytest.approx(hh.x, rel=1e-6)
+    assert np.max(ds.critical_speed.values[(ds.Lg.values > 0.45) & (ds.Lg.values < 0.6)]) \
+        < hh.x - 2.0  # the grid alone misses the corner by 2.5 m/s
+    (line,) = dashed
+    assert list(line.get_xdata()) == pytest.approx([hh.y, hh.y], rel=1e-6)
+    fx, fy = np.asarray(freq.get_xdata(), float), np.asarray(freq.get_ydata(), float)
+    (gap,) = np.flatnonzero(np.isnan(fy))
+    assert fx[gap - 1] == fx[gap + 1] == pytest.approx(hh.y, rel=1e-6)
+    assert sorted((fy[gap - 1], fy[gap + 1])) == pytest.approx(sorted(hh.frequency_hz),
+                                                               rel=1e-5)
+
+
+@pytest.mark.parametrize("name", ["Ks", "H1", "Ktheta"])
+def test_study_figure_has_no_false_gap_at_a_mode_change(name):
+    """study-Ks/H1/Ktheta.png had the same gap: the curve is now continuous through the
+    located switch, which the dashed line marks, and critical_speeds (one gear) gives the
+    drawn speed there."""
+    import shimmylab as sl
+    from shimmylab.plots.studies import study_figure
+    from shimmylab.studies.oneparam import located, one_parameter, study_axes
+
+    gear = sl.load()
+    axis = next(a for a in study_axes(gear) if a.name == name)
+    ds = one_parameter(gear, axis)
+    (w,) = located(ds, name)[1]
+    speed, dashed, _freq = _study_lines(study_figure(ds, axis))
+    x, v = np.asarray(speed.get_xdata(), float), np.asarray(speed.get_ydata(), float)
+    (k,) = np.flatnonzero(x == w.at)
+    assert x[k - 1] == w.lo and x[k + 1] == w.hi
+    assert np.all(np.isfinite(v[k - 3:k + 4]))  # no gap around it
+    assert [ln.get_xdata()[0] for ln in dashed] == [w.at]
+    moved = axis.params(gear, np.array([w.at]))
+    one = gear.with_values(**{p: float(a[0]) for p, a in moved.items()})
+    assert v[k] == pytest.approx(one.critical(vmin=0, vmax=200).critical_speed_m_s, rel=1e-5)
+
+
+def test_study_figure_band_starts_at_the_located_edge():
+    """Csh: the curve ran to the last grid point with a crossing (125, 197.0 m/s) and the
+    "stable up to 200 m/s" band started at the cell's middle (127.5); the crossing leaves
+    the speed range at Csh = 126.6: the curve reaches 200 m/s there and the band starts
+    there."""
+    import shimmylab as sl
+    from shimmylab.plots.studies import study_figure
+    from shimmylab.studies.oneparam import located, one_parameter, study_axes
+
+    gear = sl.load()
+    axis = next(a for a in study_axes(gear) if a.name == "Csh")
+    ds = one_parameter(gear, axis)
+    (edge,) = located(ds, "Csh")[0]
+    fig = study_figure(ds, axis)
+    speed, _dashed, _freq = _study_lines(fig)
+    x, v = np.asarray(speed.get_xdata(), float), np.asarray(speed.get_ydata(), float)
+    last = int(np.flatnonzero(np.isfinite(v))[-1])
+    assert x[last] == pytest.approx(edge.at) and v[last] == pytest.approx(200.0, rel=1e-4)
+    assert round(edge.at, 1) == 126.6
+    (band,) = fig.axes[0].patches
+    assert band.get_x() == pytest.approx(edge.at) and \
+        band.get_x() + band.get_width() == pytest.approx(300.0)
+    just = gear.with_values(Csh=edge.at * (1 - 1e-6)).critical(vmin=0, vmax=200)
+    assert just.critical_speed_m_s == pytest.approx(200.0, rel=1e-4)
+
+
+def test_study_figure_of_a_dataset_without_located_points():
+    """A study dataset without the located attributes (made otherwise): the change of mode
+    is not located, so both curves break in the middle of the cell, as before."""
+    import shimmylab as sl
+    from shimmylab.plots.studies import study_figure
+    from shimmylab.studies.oneparam import StudyAxis, one_parameter
+
+    gear = sl.load()
+    axis = StudyAxis("Lg", "strut height Lg", "m", 0.5, 0.25, 1.0, 61)
+    ds = one_parameter(gear, axis)
+    ds.attrs = {k: v for k, v in ds.attrs.items()
+                if not k.startswith(("mode_switch_", "no_crossing_edge_"))}
+    speed, dashed, _freq = _study_lines(study_figure(ds, axis))
+    v = np.asarray(speed.get_ydata(), float)
+    (gap,) = np.flatnonzero(np.isnan(v))
+    mid = 0.5 * (0.5125 + 0.525)  # between the grid points
+    assert speed.get_xdata()[gap] == pytest.approx(mid)
+    assert [ln.get_xdata()[0] for ln in dashed] == pytest.approx([mid])

@@ -327,12 +327,14 @@ def test_curve_effect_describes_the_whole_curve():
 def test_coverage_says_where_the_data_stops():
     x = np.linspace(0.0, 300.0, 13)
     y = np.where(x < 125, 100 + x, np.nan)
+    # without located edges each end is a grid point, and says so
     assert coverage(x, y, 200.0, "N m s/rad", "Csh") == \
-        "no crossing up to 200 m/s for Csh >= 125 N m s/rad"
+        "no crossing up to 200 m/s for Csh >= 125 N m s/rad (grid)"
     assert coverage(x, np.where(x > 50, y, np.nan), 200.0, "N m s/rad", "Csh") == \
-        "no crossing up to 200 m/s for Csh <= 50 N m s/rad and Csh >= 125 N m s/rad"
+        "no crossing up to 200 m/s for Csh <= 50 N m s/rad (grid) and Csh >= 125 N m s/rad (grid)"
     assert coverage(x, 100 + x, 200.0, "N m s/rad", "Csh") == ""
-    assert coverage(x, y, 200.0, "-", "zeta") == "no crossing up to 200 m/s for zeta >= 125"
+    assert coverage(x, y, 200.0, "-", "zeta") == \
+        "no crossing up to 200 m/s for zeta >= 125 (grid)"
 
 
 @pytest.mark.parametrize("name", ["Ks", "H1"])
@@ -364,15 +366,18 @@ def test_interior_maximum_is_refined_not_a_grid_point(table1, name):
 
 
 def test_extreme_next_to_a_gap_is_stated_as_a_grid_point(table1):
-    """Cs: the maximum's neighbour has no crossing, so it cannot be bracketed: the text says
-    it is a grid point and gives the step; the function it would refine is the study's."""
+    """Cs: the largest resolved value's neighbour has no crossing up to vmax (stable: its
+    critical speed is above 200 m/s), so it is no maximum: the text gives the stretch above
+    vmax instead (was "maximum 189.0 m/s at the grid point Cs = 2239"); the function it
+    would refine is the study's."""
     axis = next(a for a in study_axes(table1, count=11) if a.name == "Cs")
     ds = one_parameter(table1, axis)
     (r,) = summary_table(table1, [axis], [ds])
     x, y = ds.Cs.values, ds.critical_speed.values
     k = int(np.nanargmax(y))
     assert not (np.isfinite(y[k - 1]) and np.isfinite(y[k + 1]))
-    assert f"at the grid point Cs = {x[k]:.4g} N s/m (grid step" in r.effect
+    assert "maximum" not in r.effect and r.effect.startswith("above 200 m/s")
+    assert r.max_above_vmax and np.isnan(r.critical_speed_max_m_s)
     f = axis_critical_speed(table1, axis, vmin=0.0, vmax=200.0)
     assert f(float(x[k])) == pytest.approx(y[k], rel=1e-12)
 
@@ -385,4 +390,4 @@ def test_study_summary_of_the_damper_states_where_it_stops(table1):
     assert r.no_crossing.startswith("no crossing up to 200 m/s for Csh >= ")
     bound = float(r.no_crossing.split(">= ")[1].split()[0])
     assert critical_speeds(table1.with_values(Csh=bound * 1.01)).critical_speed_m_s is None
-    assert r.effect == "rises"
+    assert r.effect.startswith("rises; above 200 m/s")

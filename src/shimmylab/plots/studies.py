@@ -13,14 +13,12 @@ from matplotlib.transforms import ScaledTranslation
 from shimmylab.linear.stability import critical_speeds
 from shimmylab.plots.common import panels, wrap_title
 from shimmylab.plots.stability import vgf_figure
+from shimmylab.studies.oneparam import located, mode_switches
 
 __all__ = ["study_figure", "map_figure", "sweep_figure", "map_result_figure", "limit_figure",
            "margin_figure", "hopf_curves_figure", "draw_criticality", "growth_norm",
            "label_modes", "legend_below"]
 
-#: relative jump of the onset frequency between two study points taken as a change of
-#: the critical mode (the curves are broken there)
-MODE_JUMP = 0.1
 
 #: line colours of boundary curves, one per mode
 BOUNDARY_COLOURS = ("black", "darkgreen", "darkmagenta", "saddlebrown")
@@ -256,13 +254,84 @@ def _stable_at_vmin(ds: Any, shape: tuple[int, ...], dims: list[str] | None = No
     return (var.transpose(*dims) if dims else var).values == 1
 
 
+#: behind a label written over lines: the lines stay visible around it, not through it
+_LABEL_BOX = dict(boxstyle="square,pad=0.15", fc="white", ec="none", alpha=0.85)
+
+
+def _study_curves(x: np.ndarray, vcr: np.ndarray, freq: np.ndarray, edges: Any,
+                  switches: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The critical-speed and frequency curves of a study through its located points.
+
+    At a located change of the critical mode the speed curve runs through the switch
+    point (a corner: continuous) or breaks there (a jump), and the frequency curve
+    breaks there (two modes); at a located end of a stretch without a crossing the
+    speed curve runs to the value just on its side (vmax where the crossing leaves the
+    range there). A change not located (``kind == "grid"``) breaks both curves in the
+    middle of the cell: a line joining two modes would draw a ramp not in the data.
+
+    Returns
+    -------
+    (xs, vs, fx, fs) : ndarray
+        The speed curve and the frequency curve (NaN: a break).
+    """
+    extra: dict[int, list[tuple[float, str, Any]]] = {}
+    for e in edges:
+        if e.refined and np.isfinite(e.speed_m_s):
+            extra.setdefault(e.cell, []).append((e.at, "edge", e))
+    for w in switches:
+        extra.setdefault(w.cell, []).append((w.at, "switch", w))
+    nan = float("nan")
+    xs: list[float] = []
+    vs: list[float] = []
+    fx: list[float] = []
+    fs: list[float] = []
+    for i in range(len(x)):
+        xs.append(x[i])
+        vs.append(vcr[i])
+        fx.append(x[i])
+        fs.append(freq[i])
+        if i + 1 == len(x):
+            break
+        # the points of the cell in the order of the grid
+        for at, what, item in sorted(extra.get(i, []),
+                                     key=lambda t: t[0] * np.sign(x[i + 1] - x[i])):
+            if what == "edge":
+                xs.append(at)
+                vs.append(item.speed_m_s)
+                fx.append(at)
+                fs.append(item.frequency_hz)
+            elif item.kind == "corner":
+                xs.append(at)
+                vs.append(item.speed_m_s)
+                fx += [at, at, at]
+                fs += [item.frequency_before_hz, nan, item.frequency_after_hz]
+            elif item.kind == "jump":
+                xs += [at, at, at]
+                vs += [item.speed_before_m_s, nan, item.speed_after_m_s]
+                fx += [at, at, at]
+                fs += [item.frequency_before_hz, nan, item.frequency_after_hz]
+            else:
+                xs.append(at)
+                vs.append(nan)
+                fx.append(at)
+                fs.append(nan)
+    return np.array(xs), np.array(vs), np.array(fx), np.array(fs)
+
+
 def study_figure(ds: Any, axis: Any, *, ax: Any = None) -> Figure:
     """Critical speed and frequency against one study axis, over the whole requested range.
 
     Where there is no destabilizing crossing up to the top of the speed range,
     the figure says so, not a curve that silently ends: a green band at ``vmax``
     marked "stable up to vmax" where the gear is stable at vmin, a red one
-    ("unstable at vmin, no onset up to vmax") where it is not.
+    ("unstable at vmin, no onset up to vmax") where it is not. The band starts
+    where the study located the end of the crossings between the grid points, and
+    the curve runs up to it. Where the critical mode changes, the curve runs
+    through the located switch point (dashed line): at a corner (two modes
+    crossing at one speed, marked with its speed) it is continuous, at a jump it
+    breaks there; the frequency curve breaks there (two modes). A dataset
+    without located points (:func:`shimmylab.studies.oneparam.located`) breaks
+    both curves in the middle of the cell.
 
     Parameters
     ----------
@@ -277,35 +346,49 @@ def study_figure(ds: Any, axis: Any, *, ax: Any = None) -> Figure:
     -------
     matplotlib.figure.Figure
     """
-    x = ds[axis.name].values
-    vcr = ds.critical_speed.values
+    x = np.asarray(ds[axis.name].values, dtype=float)
+    vcr = np.asarray(ds.critical_speed.values, dtype=float)
     lo, hi = ds.attrs["speed_range_m_s"]
     fig, (ax1, ax2) = panels(ax, 2, figsize=(6.5, 5.5))
-    freq = ds.critical_frequency.values
-    # where the critical mode changes (its frequency jumps), the curves are broken there:
-    # a line joining two different modes would draw a ramp that is not in the data
-    jump = np.flatnonzero(np.abs(np.diff(freq)) > MODE_JUMP * np.fmax(np.abs(freq[1:]),
-                                                                      np.abs(freq[:-1])))
-    xs, vs, fs = (np.insert(np.asarray(a, dtype=float), jump + 1, np.nan) for a in (x, vcr, freq))
+    freq = np.asarray(ds.critical_frequency.values, dtype=float)
+    # where the critical mode changes (its frequency jumps) and where the crossings stop,
+    # located between the grid points by the study (one_parameter); a dataset without
+    # them: the mode changes at the middle of the cell, not located
+    found = located(ds, axis.name)
+    edges, switches = found if found is not None else (
+        [], mode_switches(x, vcr, freq, log=bool(getattr(axis, "log", False))))
+    xs, vs, fx, fs = _study_curves(x, vcr, freq, edges, switches)
     ax1.plot(xs, vs, "-", color="tab:blue", label="critical speed")
-    ax2.plot(xs, fs, "-", color="tab:orange")
-    for k in jump:
-        mid = 0.5 * (x[k] + x[k + 1])
+    ax2.plot(fx, fs, "-", color="tab:orange")
+    for n, w in enumerate(switches):
         for a in (ax1, ax2):
-            a.axvline(mid, color="0.5", lw=0.8, ls="--",
-                      label="critical mode changes" if (a is ax1 and k == jump[0]) else None)
-        ax2.annotate(f"{freq[k]:.1f} -> {freq[k + 1]:.1f} Hz", (mid, np.nanmax(freq)),
-                     fontsize=7, ha="center", va="top", color="0.3")
+            a.axvline(w.at, color="0.5", lw=0.8, ls="--",
+                      label="critical mode changes" if (a is ax1 and n == 0) else None)
+        if w.kind == "corner":
+            ax1.plot([w.at], [w.speed_m_s], "o", ms=3.5, color="tab:blue", zorder=4)
+            ax1.annotate(f"{w.speed_m_s:.1f} m/s", (w.at, w.speed_m_s), xytext=(-5, 0),
+                         textcoords="offset points", fontsize=7, ha="right", va="center",
+                         color="0.3", bbox=_LABEL_BOX)
+        # between the two frequencies, beside the line: no curve there near the switch
+        mid_f = 0.5 * (w.frequency_before_hz + w.frequency_after_hz)
+        ax2.annotate(f"{w.frequency_before_hz:.1f} -> {w.frequency_after_hz:.1f} Hz",
+                     (w.at, mid_f if np.isfinite(mid_f) else np.nanmax(freq)), xytext=(3, 0),
+                     textcoords="offset points", fontsize=7, ha="left", va="center",
+                     color="0.3", bbox=_LABEL_BOX)
     none = ~np.isfinite(vcr)
+    at_edge = {e.cell: e.at for e in edges if e.refined}
     # no destabilizing crossing: stable up to vmax only if stable at vmin to begin with
     stable0 = _stable_at_vmin(ds, none.shape)
     for mask, color, text in ((none & stable0, "tab:green", f"stable up to {hi:g} m/s"),
                               (none & ~stable0, "tab:red", _no_onset_label(lo, hi))):
-        # every run of such points, as a band reaching the top of the range
+        # every run of such points, as a band reaching the top of the range, from its
+        # located ends (the middle of the cell where not located)
         for n, (first, stop) in enumerate(_runs(mask)):
             last = stop - 1
-            left = x[first] if first == 0 else 0.5 * (x[first - 1] + x[first])
-            right = x[last] if last == len(x) - 1 else 0.5 * (x[last] + x[last + 1])
+            left = x[first] if first == 0 else at_edge.get(first - 1,
+                                                           0.5 * (x[first - 1] + x[first]))
+            right = x[last] if last == len(x) - 1 else at_edge.get(last,
+                                                                   0.5 * (x[last] + x[last + 1]))
             ax1.axvspan(left, right, ymin=0.9, ymax=1.0, color=color, alpha=0.35,
                         label=text if n == 0 else None)
             ax1.annotate(text, (0.5 * (left + right), hi), ha="center", va="bottom",

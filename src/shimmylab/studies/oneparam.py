@@ -50,7 +50,9 @@ from shimmylab.studies.sweeps import (
 
 __all__ = ["StudyAxis", "study_axes", "map_axes", "rule_attrs", "one_parameter", "Sensitivity",
            "sensitivity", "StudyRow", "summary_table", "curve_effect", "coverage", "Extreme",
-           "curve_extremes", "refine_extreme", "axis_critical_speed",
+           "curve_extremes", "refine_extreme", "axis_critical_speed", "edge_indicator", "Edge",
+           "no_crossing_edges", "MODE_JUMP", "ModeSwitch", "mode_crossings", "mode_switches",
+           "located_attrs", "located", "locate",
            "StudySummary", "StudyResult", "check_study_grid", "run_study", "study_maps"]
 
 
@@ -250,8 +252,12 @@ def one_parameter(gear: Gear, axis: StudyAxis, *, vmin: float | None = None,
         On dimension ``axis.name``: ``critical_speed`` [m/s],
         ``critical_frequency`` [Hz], ``stable_at_vmin``, ``n_crossings``, and
         every parameter the axis moves (so the derived values are visible).
-        Attributes: the gear (``param_*``, ``option_*``), ``axis_note`` and
-        the model's rules in force (``rule_*``, e.g. ``rule_strut``).
+        Attributes: the gear (``param_*``, ``option_*``), ``axis_note``,
+        the model's rules in force (``rule_*``, e.g. ``rule_strut``), and the
+        ends of the stretches without a crossing up to vmax and the changes of
+        the critical mode, located between their grid points
+        (``no_crossing_edge_*``, ``mode_switch_*``: :func:`locate`,
+        :func:`located_attrs`; read back with :func:`located`).
     """
     vmin, vmax = speed_range(gear, vmin, vmax)
     values = axis.values
@@ -271,10 +277,16 @@ def one_parameter(gear: Gear, axis: StudyAxis, *, vmin: float | None = None,
     for k, v in moved.items():
         if k != axis.name:
             data[k] = (axis.name, v, parameter_attrs(gear, k))
+    # the ends of the stretches without a crossing and the changes of the critical mode,
+    # located between their grid points (the summary and the figure use them)
+    edges, switches = locate(gear, axis, values, data["critical_speed"][1],
+                             data["critical_frequency"][1], data["stable_at_vmin"][1],
+                             vmin=vmin, vmax=vmax)
     return xr.Dataset(data, coords={axis.name: (axis.name, values, {"units": axis.unit,
                                                                      "long_name": axis.label})},
                       attrs={**base_attrs(gear), "speed_range_m_s": [vmin, vmax],
-                             "axis_note": axis.note, **rule_attrs(gear)})
+                             "axis_note": axis.note, **rule_attrs(gear),
+                             **located_attrs(edges, switches)})
 
 
 @dataclass(frozen=True)
@@ -352,6 +364,11 @@ def sensitivity(gear: Gear, axis: StudyAxis, *, vmin: float | None = None,
 FLAT_TOLERANCE = 1e-3
 #: an interior extreme is refined to this fraction of the grid step around it (bounded Brent)
 EXTREME_XTOL = 1e-6
+
+
+def _number(x: float, spec: str = ".4g") -> str:
+    """``x`` formatted, ``-`` for NaN (a table cell)."""
+    return "-" if not np.isfinite(x) else format(x, spec)
 
 
 def _with_unit(text: str, unit: str) -> str:
@@ -442,8 +459,14 @@ def refine_extreme(f: Callable[[float], float], lo: float, hi: float, x0: float,
 
 
 def curve_extremes(x: np.ndarray, y: np.ndarray,
-                   refine: Callable[[float], float] | None = None) -> list[Extreme]:
+                   refine: Callable[[float], float] | None = None, *,
+                   above: np.ndarray | None = None,
+                   below: np.ndarray | None = None) -> list[Extreme]:
     """The interior maximum and minimum of a critical-speed curve (none at the ends).
+
+    A maximum is named only if no point is censored above (``above``: no crossing up
+    to vmax, so the critical speed there is higher than any resolved one), a minimum
+    only if none is censored below (``below``: unstable already at vmin).
 
     Parameters
     ----------
@@ -453,11 +476,20 @@ def curve_extremes(x: np.ndarray, y: np.ndarray,
         Axis value -> critical speed [m/s]: an extreme whose grid neighbours both
         have a crossing is refined between them (:func:`refine_extreme`).
         Without it (or without the neighbours) the extreme is the grid point's.
+    above, below : ndarray of bool, optional
+        The points whose critical speed is above vmax (stable at vmin, no crossing)
+        and at or below vmin (unstable at vmin, no crossing); default none.
     """
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     ok = np.flatnonzero(np.isfinite(y))
-    out = []
+    censored = {"maximum": above is not None and bool(np.any(above)),
+                "minimum": below is not None and bool(np.any(below))}
+    out: list[Extreme] = []
+    if not ok.size:
+        return out
     for kind, pick in (("maximum", np.argmax), ("minimum", np.argmin)):
+        if censored[kind]:  # the true extreme is beyond the speed range: not a point here
+            continue
         j = int(pick(y[ok]))
         if not 0 < j < ok.size - 1:  # at an end of the points that have a crossing
             continue
@@ -471,13 +503,57 @@ def curve_extremes(x: np.ndarray, y: np.ndarray,
     return out
 
 
+def _stretches(x: np.ndarray, mask: np.ndarray, unit: str, name: str,
+               edges: Sequence[Edge] | None) -> list[str]:
+    """The runs of ``mask`` along the axis in words, their ends located where ``edges`` has
+    them; a grid point that is not located says so (``(grid)``)."""
+    by_cell = {e.cell: e for e in edges or () if e.refined}
+    last = len(x) - 1
+
+    def end(cell: int, grid: float) -> tuple[str, bool]:
+        e = by_cell.get(cell)
+        return (f"{e.at:.4g}", True) if e is not None else (f"{grid:.4g}", False)
+
+    texts = []
+    for a, stop in _mask_runs(mask):
+        b = stop - 1
+        if b == last and a > 0:
+            v, ok = end(a - 1, x[a])
+            texts.append(_with_unit(f"{name} >= {v}", unit) + ("" if ok else " (grid)"))
+        elif a == 0 and b < last:
+            v, ok = end(b, x[b])
+            texts.append(_with_unit(f"{name} <= {v}", unit) + ("" if ok else " (grid)"))
+        elif a == 0 and b == last:
+            texts.append("the whole range")
+        else:
+            (va, oka), (vb, okb) = end(a - 1, x[a]), end(b, x[b])
+            if not oka and not okb:
+                texts.append(_with_unit(f"{name} = {va} to {vb}", unit) + " (grid)")
+            else:
+                texts.append(_with_unit(f"{name} = {va}{'' if oka else ' (grid)'} to "
+                                        f"{vb}{'' if okb else ' (grid)'}", unit))
+    return texts
+
+
+def _mask_runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """``(start, stop)`` of every run of True in ``mask`` (``mask[start:stop]``)."""
+    flag = np.asarray(mask, dtype=int)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], flag, [0]])))
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
 def curve_effect(x: np.ndarray, y: np.ndarray, unit: str, name: str, *,
-                 extremes: Sequence[Extreme] | None = None) -> str:
+                 extremes: Sequence[Extreme] | None = None, above: np.ndarray | None = None,
+                 vmax: float | None = None, edges: Sequence[Edge] | None = None) -> str:
     """What a critical-speed curve does over the whole range, in words.
 
     ``rises``/``falls`` (monotone within :data:`FLAT_TOLERANCE`), or where it
     has its maximum or minimum inside the range; computed on the points with
-    a critical speed only.
+    a critical speed only. Where some points have no crossing up to ``vmax``
+    while stable at vmin (``above``), the critical speed is higher there than
+    the speed range: that stretch is the best (``above 200 m/s (no crossing up
+    to 200 m/s) for Cs = 158.2 to 2057 N s/m``), never a maximum of the
+    points that have one.
 
     Parameters
     ----------
@@ -488,22 +564,55 @@ def curve_effect(x: np.ndarray, y: np.ndarray, unit: str, name: str, *,
     extremes : sequence of Extreme, optional
         The interior extremes (:func:`curve_extremes`, refined); default: the
         grid points', stated with their grid step.
+    above : ndarray of bool, optional
+        The points stable at vmin without a crossing up to ``vmax`` (critical speed
+        above vmax); default none.
+    vmax : float, optional
+        Top of the speed range [m/s] (needed with ``above``).
+    edges : sequence of Edge, optional
+        The located ends of the stretches without a crossing
+        (:func:`no_crossing_edges`); an end not among them is a grid point, ``(grid)``.
     """
-    ys = np.asarray(y)[np.isfinite(y)]
+    y = np.asarray(y, dtype=float)
+    ys = y[np.isfinite(y)]
+    high = ""
+    if above is not None and np.any(above):
+        where = " and ".join(_stretches(np.asarray(x), np.asarray(above), unit, name, edges))
+        top = f"{vmax:g} m/s" if vmax is not None else "vmax"
+        high = (f"above {top} everywhere in the range (no crossing up to {top})"
+                if where == "the whole range" else
+                f"above {top} (no crossing up to {top}) for {where}")
     if ys.size < 2:
-        return "n/a (fewer than two points with a crossing)"
+        return high or "n/a (fewer than two points with a crossing)"
     scale = FLAT_TOLERANCE * max(float(np.max(np.abs(ys))), 1e-300)
     dy = np.diff(ys)
+    shape = ""
     if np.all(dy >= -scale):
-        return "rises" if ys[-1] - ys[0] > scale else "flat"
-    if np.all(dy <= scale):
-        return "falls"
-    found = curve_extremes(x, y) if extremes is None else extremes
+        shape = "rises" if ys[-1] - ys[0] > scale else "flat"
+    elif np.all(dy <= scale):
+        shape = "falls"
+    if high:
+        runs = _mask_runs(np.asarray(above))
+        # monotone towards the stretch above vmax: the curve leaves the range there
+        if (shape == "rises" and all(b == len(y) for _a, b in runs)) or \
+                (shape == "falls" and all(a == 0 for a, _b in runs)):
+            return f"{shape}; {high}"
+        found = [e for e in (curve_extremes(x, y) if extremes is None else extremes)
+                 if e.kind == "minimum"]
+        return "; ".join([high, *(e.text(name, unit) for e in found)])
+    if shape:
+        return shape
+    found = curve_extremes(x, y) if extremes is None else list(extremes)
     return "; ".join(e.text(name, unit) for e in found) or "not monotone"
 
 
-def coverage(x: np.ndarray, y: np.ndarray, vmax: float, unit: str, name: str) -> str:
+def coverage(x: np.ndarray, y: np.ndarray, vmax: float, unit: str, name: str, *,
+             edges: Sequence[Edge] | None = None) -> str:
     """Where along the axis there is no crossing up to ``vmax``, in words ("" if none).
+
+    The ends of each stretch are located between their grid points where
+    ``edges`` has them (:func:`no_crossing_edges`); an end that is a grid point
+    says so: ``Csh >= 130 N m s/rad (grid)``.
 
     Parameters
     ----------
@@ -513,31 +622,34 @@ def coverage(x: np.ndarray, y: np.ndarray, vmax: float, unit: str, name: str) ->
         Top of the speed range searched [m/s].
     unit, name : str
         The axis unit and name, for the text (a dimensionless unit is not written).
+    edges : sequence of Edge, optional
+        The located ends (refined ones are used; default: none, every end a grid point).
     """
-    none = ~np.isfinite(np.asarray(y))
+    none = ~np.isfinite(np.asarray(y, dtype=float))
     if not none.any():
         return ""
-    x = np.asarray(x)
     if none.all():
         return f"no crossing up to {vmax:g} m/s anywhere in the range"
-    runs, start = [], None
-    for i, flag in enumerate(none):
-        if flag and start is None:
-            start = i
-        if not flag and start is not None:
-            runs.append((start, i - 1))
-            start = None
-    if start is not None:
-        runs.append((start, len(x) - 1))
-    texts = []
-    for a, b in runs:
-        if b == len(x) - 1 and a > 0:
-            texts.append(_with_unit(f"{name} >= {x[a]:.4g}", unit))
-        elif a == 0 and b < len(x) - 1:
-            texts.append(_with_unit(f"{name} <= {x[b]:.4g}", unit))
-        else:
-            texts.append(_with_unit(f"{name} = {x[a]:.4g} to {x[b]:.4g}", unit))
-    return f"no crossing up to {vmax:g} m/s for " + " and ".join(texts)
+    return f"no crossing up to {vmax:g} m/s for " + " and ".join(
+        _stretches(np.asarray(x), none, unit, name, edges))
+
+
+def _axis_batch(gear: Gear, axis: StudyAxis, *, vmin: float,
+                vmax: float) -> Callable[[float], tuple[Any, Any]]:
+    """Axis value -> (linear coefficients, crossings) by :func:`one_parameter`'s route.
+
+    The model's rules move what follows the axis; the batch engine flags (not raises)
+    a point it cannot resolve.
+    """
+    base = gear.values()
+
+    def batch(p: float) -> tuple[Any, Any]:
+        params = {**base, **axis.params(gear, np.array([float(p)]))}
+        with np.errstate(all="ignore"):
+            poly = gear.model.linear_coefficients(params, gear.options)
+            return poly, critical_speeds_batch(poly, vmin=vmin, vmax=vmax, on_unresolved="flag")
+
+    return batch
 
 
 def axis_critical_speed(gear: Gear, axis: StudyAxis, *, vmin: float,
@@ -555,16 +667,475 @@ def axis_critical_speed(gear: Gear, axis: StudyAxis, *, vmin: float,
     vmin, vmax : float
         Speed range [m/s].
     """
-    base = gear.values()
+    batch = _axis_batch(gear, axis, vmin=vmin, vmax=vmax)
 
     def critical(p: float) -> float:
-        params = {**base, **axis.params(gear, np.array([float(p)]))}
-        with np.errstate(all="ignore"):
-            poly = gear.model.linear_coefficients(params, gear.options)
-            batch = critical_speeds_batch(poly, vmin=vmin, vmax=vmax, on_unresolved="flag")
-        return float(batch.critical_speed[0]) if batch.resolved[0] else float("nan")
+        found = batch(p)[1]
+        return float(found.critical_speed[0]) if found.resolved[0] else float("nan")
 
     return critical
+
+
+def _critical_pair(gear: Gear, axis: StudyAxis, *, vmin: float,
+                   vmax: float) -> Callable[[float], tuple[float, float]]:
+    """Axis value -> (critical speed [m/s], its frequency [Hz]); NaN: none, or unresolved."""
+    batch = _axis_batch(gear, axis, vmin=vmin, vmax=vmax)
+
+    def pair(p: float) -> tuple[float, float]:
+        found = batch(p)[1]
+        if not found.resolved[0]:
+            return float("nan"), float("nan")
+        return float(found.critical_speed[0]), float(found.critical_frequency[0])
+
+    return pair
+
+
+def edge_indicator(gear: Gear, axis: StudyAxis, *, vmin: float,
+                   vmax: float) -> Callable[[float], float]:
+    """A function of the axis value whose sign says whether there is a crossing below vmax.
+
+    ``-|g|`` where the gear, stable at vmin, has a destabilizing crossing in
+    ``(vmin, vmax]``, ``+|g|`` where it has none; ``g`` is the largest real part of
+    the eigenvalues at ``vmax`` [1/s]. Where the crossing leaves the speed range
+    through ``vmax`` (the critical speed reaching vmax) ``g`` goes to zero: the
+    function is continuous there and its root the edge; where a crossing vanishes
+    inside the range it is a step, still bracketed. NaN where the engine cannot
+    resolve the point or the gear is unstable at vmin (no edge to locate).
+
+    Parameters
+    ----------
+    gear : Gear
+        The gear studied.
+    axis : StudyAxis
+        The axis.
+    vmin, vmax : float
+        Speed range [m/s].
+    """
+    batch = _axis_batch(gear, axis, vmin=vmin, vmax=vmax)
+
+    def indicator(p: float) -> float:
+        poly, found = batch(p)
+        if not (found.resolved[0] and found.stable_at_vmin[0]):
+            return float("nan")
+        try:
+            with np.errstate(all="ignore"):
+                growth = float(np.max(np.linalg.eigvals(poly(np.array([vmax]))).real))
+        except (np.linalg.LinAlgError, ValueError):
+            return float("nan")
+        return (-1.0 if np.isfinite(found.critical_speed[0]) else 1.0) * abs(growth)
+
+    return indicator
+
+
+class _Unlocated(Exception):
+    """A bracket without a sign change, or a point the engine cannot resolve in it."""
+
+
+def _root(f: Callable[[float], float], lo: float, hi: float, *, xtol: float) -> float:
+    """The sign change of ``f`` on ``[lo, hi]`` (:func:`scipy.optimize.brentq`, to ``xtol``).
+
+    A NaN value (a point the engine cannot resolve: at a Hopf-Hopf point two modes
+    cross at one speed) is replaced by ``f`` a few ``xtol`` to either side; raises
+    :class:`_Unlocated` without a sign change or a finite value near a point.
+    """
+    from scipy.optimize import brentq
+
+    a, b = min(lo, hi), max(lo, hi)
+
+    def safe(p: float) -> float:
+        y, step = f(p), xtol
+        for _ in range(12):
+            if np.isfinite(y):
+                return y
+            step *= 2.0
+            for q in (p - step, p + step):
+                if a < q < b:
+                    y = f(q)
+                    if np.isfinite(y):
+                        return y
+        raise _Unlocated
+
+    fa, fb = safe(a), safe(b)
+    if fa == 0.0 or fb == 0.0:
+        return a if fa == 0.0 else b
+    if np.sign(fa) == np.sign(fb):
+        raise _Unlocated
+    return float(brentq(safe, a, b, xtol=xtol))
+
+
+@dataclass(frozen=True)
+class Edge:
+    """An end of a stretch of a study axis without a crossing up to vmax.
+
+    Attributes
+    ----------
+    at : float
+        The edge (axis unit): located between its grid neighbours where ``refined``,
+        else the grid point on the side without a crossing.
+    cell : int
+        It lies between the grid points ``cell`` and ``cell + 1``.
+    refined : bool
+        Located by :func:`scipy.optimize.brentq` on :func:`edge_indicator` to
+        :data:`EXTREME_XTOL` of the grid step; False: a grid point (the neighbours
+        are not both resolved and stable at vmin, or no crossing function was given).
+    speed_m_s, frequency_hz : float
+        Critical speed [m/s] and frequency [Hz] just on the side with a crossing (NaN
+        if not refined): ``vmax`` where the crossing leaves the speed range there.
+    """
+
+    at: float
+    cell: int
+    refined: bool
+    speed_m_s: float = float("nan")
+    frequency_hz: float = float("nan")
+
+
+def no_crossing_edges(x: np.ndarray, y: np.ndarray, stable: np.ndarray | None = None,
+                      indicator: Callable[[float], float] | None = None,
+                      critical: Callable[[float], tuple[float, float]] | None = None
+                      ) -> list[Edge]:
+    """The edges of the stretches without a crossing, located between their grid points.
+
+    Parameters
+    ----------
+    x, y : ndarray
+        Axis values and critical speeds [m/s] (NaN: no crossing).
+    stable : ndarray, optional
+        ``stable_at_vmin`` at the points (1 stable, 0 not, NaN unresolved); default
+        all stable.
+    indicator : callable, optional
+        :func:`edge_indicator`: an edge between two points stable at vmin is its root;
+        without it every edge is the grid point's.
+    critical : callable, optional
+        Axis value -> (critical speed, frequency) (:func:`one_parameter`'s route), for
+        the values on the crossing side of a located edge.
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    stable = np.ones(x.shape) if stable is None else np.asarray(stable, dtype=float)
+    none = ~np.isfinite(y)
+    out = []
+    for k in (int(i) for i in np.flatnonzero(none[1:] != none[:-1])):
+        cross, empty = (k, k + 1) if none[k + 1] else (k + 1, k)
+        edge = Edge(float(x[empty]), k, False)
+        if indicator is not None and stable[cross] == 1 and stable[empty] == 1:
+            xtol = EXTREME_XTOL * abs(float(x[k + 1] - x[k]))
+            try:
+                at = _root(indicator, float(x[k]), float(x[k + 1]), xtol=xtol)
+            except _Unlocated:
+                at = None
+            if at is not None:
+                # just on the side with a crossing: the curve's end at the edge
+                side = float(np.clip(at + np.sign(x[cross] - x[empty]) * 2.0 * xtol,
+                                     min(x[k], x[k + 1]), max(x[k], x[k + 1])))
+                speed, freq = critical(side) if critical is not None else (np.nan, np.nan)
+                edge = Edge(at, k, True, float(speed), float(freq))
+        out.append(edge)
+    return out
+
+
+#: relative jump of the onset frequency between two study points taken as a change of
+#: the critical mode (:func:`mode_switches`; the study figure breaks its curves there)
+MODE_JUMP = 0.1
+#: the modes' crossings are searched up to this multiple of vmax when a change of the
+#: critical mode is located (the mode that is not critical may cross above vmax)
+SWITCH_SEARCH = 2.0
+#: the critical speeds on the two sides of a located switch that agree to this relative
+#: tolerance make a corner (the two modes cross at one speed); more apart, a jump
+CORNER_RTOL = 1e-4
+
+
+@dataclass(frozen=True)
+class ModeSwitch:
+    """A change of the critical mode along a study axis (its onset frequency jumps).
+
+    Attributes
+    ----------
+    at : float
+        Where (axis unit): located between the grid points unless ``kind`` is
+        ``"grid"`` (then the middle of the cell).
+    cell : int
+        Between the grid points ``cell`` and ``cell + 1``.
+    lo, hi : float
+        Those grid points (axis unit).
+    kind : {"corner", "jump", "grid"}
+        ``corner``: the two modes cross at the same speed there (a Hopf-Hopf point),
+        located by :func:`scipy.optimize.brentq` on the difference of their crossing
+        speeds; the critical speed is continuous, with a corner. ``jump``: the
+        critical speed jumps there (located by bisection on which mode is
+        critical). ``grid``: not located (a point the engine cannot resolve, or no
+        crossing function given).
+    speed_before_m_s, speed_after_m_s : float
+        Critical speed just before and after it along the grid [m/s] (equal to
+        :data:`CORNER_RTOL` at a corner; the grid points' for ``grid``).
+    frequency_before_hz, frequency_after_hz : float
+        Onset frequency of the modes critical before and after [Hz].
+    """
+
+    at: float
+    cell: int
+    lo: float
+    hi: float
+    kind: str
+    speed_before_m_s: float
+    speed_after_m_s: float
+    frequency_before_hz: float
+    frequency_after_hz: float
+
+    @property
+    def speed_m_s(self) -> float:
+        """The critical speed at a corner [m/s] (the mean of the two sides)."""
+        return 0.5 * (self.speed_before_m_s + self.speed_after_m_s)
+
+    def text(self, name: str, unit: str) -> str:
+        """Where the critical mode changes, in words.
+
+        Parameters
+        ----------
+        name : str
+            The parameter's name.
+        unit : str
+            Its unit (none shown for a dimensionless one).
+        """
+        freqs = f"{self.frequency_before_hz:.1f} to {self.frequency_after_hz:.1f} Hz"
+        where = _with_unit(f"{self.at:.4g}", unit)
+        if self.kind == "corner":
+            return f"{name} = {where}, {self.speed_m_s:.1f} m/s ({freqs}; a corner)"
+        if self.kind == "jump":
+            return (f"{name} = {where}, the critical speed jumping from "
+                    f"{self.speed_before_m_s:.1f} to {self.speed_after_m_s:.1f} m/s ({freqs})")
+        return (f"between the grid points {name} = {self.lo:.4g} and "
+                f"{_with_unit(f'{self.hi:.4g}', unit)} ({self.speed_before_m_s:.1f} and "
+                f"{self.speed_after_m_s:.1f} m/s, {freqs}; not located)")
+
+
+def mode_crossings(gear: Gear, axis: StudyAxis, *, vmin: float,
+                   vmax: float) -> Callable[[float], tuple[np.ndarray, np.ndarray] | None]:
+    """Axis value -> the destabilizing crossings up to :data:`SWITCH_SEARCH` x vmax.
+
+    Returns their speeds [m/s] and frequencies [Hz] (None where the engine cannot
+    resolve the point), by :func:`one_parameter`'s route.
+
+    Parameters
+    ----------
+    gear : Gear
+        The gear studied.
+    axis : StudyAxis
+        The axis.
+    vmin, vmax : float
+        Speed range of the study [m/s].
+    """
+    batch = _axis_batch(gear, axis, vmin=vmin, vmax=SWITCH_SEARCH * vmax)
+
+    def crossings(p: float) -> tuple[np.ndarray, np.ndarray] | None:
+        found = batch(p)[1]
+        if not found.resolved[0]:
+            return None
+        up = np.isfinite(found.speed[0]) & (found.slope[0] > 0)
+        return found.speed[0][up], found.frequency[0][up]
+
+    return crossings
+
+
+def _midpoint(lo: float, hi: float, log: bool) -> float:
+    return float(np.sqrt(lo * hi)) if log and lo > 0 and hi > 0 else 0.5 * (lo + hi)
+
+
+def mode_switches(x: np.ndarray, y: np.ndarray, freq: np.ndarray,
+                  crossings: Callable[[float], tuple[np.ndarray, np.ndarray] | None]
+                  | None = None,
+                  critical: Callable[[float], tuple[float, float]] | None = None, *,
+                  top: float = float("inf"), log: bool = False) -> list[ModeSwitch]:
+    """Where the critical mode changes along a study axis, located between the grid points.
+
+    A change is where the onset frequency jumps by more than :data:`MODE_JUMP`
+    between two grid points, and still jumps across the located point (else it is
+    one mode whose frequency moves fast over a coarse step: no change). Each mode's
+    crossing speed is the lowest destabilizing
+    crossing nearer in frequency to that mode's onset frequency at its grid point;
+    where the two are equal the critical speed has a corner (the two modes cross
+    there): :func:`scipy.optimize.brentq` on their difference, to :data:`EXTREME_XTOL`
+    of the grid step. If that finds no corner, bisection on which mode is critical
+    locates a jump.
+
+    Parameters
+    ----------
+    x, y, freq : ndarray
+        Axis values, critical speeds [m/s] and onset frequencies [Hz] (NaN: none).
+    crossings : callable, optional
+        :func:`mode_crossings`; without it (or ``critical``) nothing is located (kind
+        ``"grid"``, at the middle of the cell).
+    critical : callable, optional
+        Axis value -> (critical speed, frequency) in the study's speed range.
+    top : float
+        Top of the search of ``crossings`` [m/s] (a mode without a crossing counts as
+        crossing there).
+    log : bool
+        A log-spaced axis (the middle of a cell is geometric).
+    """
+    x, y, f = (np.asarray(a, dtype=float) for a in (x, y, freq))
+    with np.errstate(invalid="ignore"):
+        jump = np.abs(np.diff(f)) > MODE_JUMP * np.fmax(np.abs(f[1:]), np.abs(f[:-1]))
+    out = []
+    for k in (int(i) for i in np.flatnonzero(jump)):
+        lo, hi, fa, fb = float(x[k]), float(x[k + 1]), float(f[k]), float(f[k + 1])
+        switch = ModeSwitch(_midpoint(lo, hi, log), k, lo, hi, "grid", float(y[k]),
+                            float(y[k + 1]), fa, fb)
+        if crossings is not None and critical is not None:
+            try:
+                found = _locate_switch(switch, crossings, critical, top)
+            except _Unlocated:
+                found = switch
+            if found is None:  # one mode whose frequency moves fast: no change at all
+                continue
+            switch = found
+        out.append(switch)
+    return out
+
+
+def _locate_switch(grid: ModeSwitch, crossings: Callable[[float], Any],
+                   critical: Callable[[float], tuple[float, float]],
+                   top: float) -> ModeSwitch | None:
+    """``grid`` located: a corner by brentq, else a jump by bisection (:func:`mode_switches`).
+
+    None where the onset frequency is continuous across the located point: one mode
+    whose frequency changes by more than :data:`MODE_JUMP` over a coarse grid step,
+    not a change of the critical mode.
+    """
+    lo, hi, fa, fb = grid.lo, grid.hi, grid.frequency_before_hz, grid.frequency_after_hz
+    xtol = EXTREME_XTOL * abs(hi - lo)
+    toward = np.sign(hi - lo)
+
+    def mode_speed(p: float, ref: float, other: float) -> float:
+        found = crossings(p)
+        if found is None:
+            return float("nan")
+        speeds, freqs = found
+        mine = speeds[np.abs(freqs - ref) < np.abs(freqs - other)]
+        return float(mine.min()) if mine.size else top
+
+    def is_before(f: float) -> bool:
+        return bool(abs(f - fa) < abs(f - fb))
+
+    def sides(at: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        inside = (min(lo, hi), max(lo, hi))
+        return (critical(float(np.clip(at - toward * 2.0 * xtol, *inside))),
+                critical(float(np.clip(at + toward * 2.0 * xtol, *inside))))
+
+    try:
+        at = _root(lambda p: mode_speed(p, fa, fb) - mode_speed(p, fb, fa), lo, hi, xtol=xtol)
+        (vb, f1), (va, f2) = sides(at)
+        located = (np.isfinite(vb) and np.isfinite(va) and is_before(f1) and not is_before(f2))
+    except _Unlocated:
+        located = False
+    if not located:  # bisection on which mode is critical
+        a, b = lo, hi
+        for _ in range(200):
+            if abs(b - a) <= xtol:
+                break
+            mid = 0.5 * (a + b)
+            v, fm = critical(mid)
+            if not np.isfinite(v):
+                raise _Unlocated
+            a, b = (mid, b) if is_before(fm) else (a, mid)
+        at = 0.5 * (a + b)
+        (vb, f1), (va, f2) = sides(at)
+        if not (np.isfinite(vb) and np.isfinite(va)):
+            raise _Unlocated
+    if not abs(f2 - f1) > MODE_JUMP * max(abs(f1), abs(f2)):
+        return None
+    corner = abs(va - vb) <= CORNER_RTOL * max(abs(va), abs(vb))
+    return ModeSwitch(float(at), grid.cell, lo, hi, "corner" if corner else "jump", float(vb),
+                      float(va), float(f1), float(f2))
+
+
+def located_attrs(edges: Sequence[Edge], switches: Sequence[ModeSwitch]) -> dict[str, Any]:
+    """Dataset attributes holding located edges and mode switches (:func:`located`).
+
+    Parameters
+    ----------
+    edges : sequence of Edge
+        From :func:`no_crossing_edges`.
+    switches : sequence of ModeSwitch
+        From :func:`mode_switches`.
+    """
+    def arr(values: Any, dtype: Any = float) -> np.ndarray:
+        return np.asarray(list(values), dtype=dtype)
+
+    return {
+        "no_crossing_edge_at": arr(e.at for e in edges),
+        "no_crossing_edge_cell": arr((e.cell for e in edges), np.int32),
+        "no_crossing_edge_refined": arr((e.refined for e in edges), np.int8),
+        "no_crossing_edge_speed_m_s": arr(e.speed_m_s for e in edges),
+        "no_crossing_edge_frequency_hz": arr(e.frequency_hz for e in edges),
+        "mode_switch_at": arr(s.at for s in switches),
+        "mode_switch_cell": arr((s.cell for s in switches), np.int32),
+        "mode_switch_kind": " ".join(s.kind for s in switches),
+        "mode_switch_speed_before_m_s": arr(s.speed_before_m_s for s in switches),
+        "mode_switch_speed_after_m_s": arr(s.speed_after_m_s for s in switches),
+        "mode_switch_frequency_before_hz": arr(s.frequency_before_hz for s in switches),
+        "mode_switch_frequency_after_hz": arr(s.frequency_after_hz for s in switches),
+    }
+
+
+def located(ds: xr.Dataset, name: str) -> tuple[list[Edge], list[ModeSwitch]] | None:
+    """The edges and mode switches :func:`one_parameter` located, from ``ds``'s attributes.
+
+    None if ``ds`` has none (made otherwise, or by an older version).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        From :func:`one_parameter` (or read back from its netCDF file).
+    name : str
+        The axis (the dimension of ``ds``).
+    """
+    a = ds.attrs
+    if "mode_switch_at" not in a or "no_crossing_edge_at" not in a:
+        return None
+
+    def arr(key: str, dtype: Any = float) -> np.ndarray:
+        return np.atleast_1d(np.asarray(a[key], dtype=dtype))
+
+    x = np.asarray(ds[name].values, dtype=float)
+    edges = [Edge(float(at), int(c), bool(r), float(v), float(f)) for at, c, r, v, f in zip(
+        arr("no_crossing_edge_at"), arr("no_crossing_edge_cell", int),
+        arr("no_crossing_edge_refined", int), arr("no_crossing_edge_speed_m_s"),
+        arr("no_crossing_edge_frequency_hz"), strict=True)]
+    kinds = str(a["mode_switch_kind"]).split()
+    switches = [ModeSwitch(float(at), int(c), float(x[c]), float(x[c + 1]), kind, float(vb),
+                           float(va), float(fb), float(fa))
+                for at, c, kind, vb, va, fb, fa in zip(
+                    arr("mode_switch_at"), arr("mode_switch_cell", int), kinds,
+                    arr("mode_switch_speed_before_m_s"), arr("mode_switch_speed_after_m_s"),
+                    arr("mode_switch_frequency_before_hz"),
+                    arr("mode_switch_frequency_after_hz"), strict=True)]
+    return edges, switches
+
+
+def locate(gear: Gear, axis: StudyAxis, x: np.ndarray, y: np.ndarray, freq: np.ndarray,
+           stable: np.ndarray | None, *, vmin: float,
+           vmax: float) -> tuple[list[Edge], list[ModeSwitch]]:
+    """The edges without a crossing and the mode switches of a study, located.
+
+    Parameters
+    ----------
+    gear : Gear
+        The gear studied.
+    axis : StudyAxis
+        The axis.
+    x, y, freq : ndarray
+        Axis values, critical speeds [m/s] and frequencies [Hz] (NaN: none).
+    stable : ndarray or None
+        ``stable_at_vmin`` at the points.
+    vmin, vmax : float
+        Speed range [m/s].
+    """
+    critical = _critical_pair(gear, axis, vmin=vmin, vmax=vmax)
+    edges = no_crossing_edges(x, y, stable, edge_indicator(gear, axis, vmin=vmin, vmax=vmax),
+                              critical)
+    switches = mode_switches(x, y, freq, mode_crossings(gear, axis, vmin=vmin, vmax=vmax),
+                             critical, top=SWITCH_SEARCH * vmax, log=axis.log)
+    return edges, switches
 
 
 @dataclass(frozen=True)
@@ -592,12 +1163,27 @@ class StudyRow(Result):
     critical_speed_min_m_s, critical_speed_max_m_s : float
         Extremes of the critical speed over the points that have one; an
         interior extreme refined between its grid neighbours (:func:`curve_extremes`).
+        NaN where the extreme is outside the speed range: the maximum where some
+        point has no crossing up to vmax (``max_above_vmax``), the minimum where
+        some point is unstable at vmin without one (``min_below_vmin``).
     critical_speed_min_at, critical_speed_max_at : float
-        Where they are (axis unit; refined as the values).
+        Where they are (axis unit; refined as the values; NaN with them).
     no_crossing : str
-        Where there is no crossing up to vmax (:func:`coverage`; "" if everywhere).
+        Where there is no crossing up to vmax (:func:`coverage`; "" if everywhere),
+        each end located between its grid points (``(grid)``: a grid point).
     note : str
         How the other parameters follow the axis.
+    max_above_vmax : bool
+        Some point is stable at vmin with no crossing up to vmax: the critical speed
+        there is above vmax (censored), so the largest is "> vmax", not a value.
+    min_below_vmin : bool
+        Some point is unstable at vmin with no crossing: its critical speed is at or
+        below vmin, so the smallest is "<= vmin".
+    nominal_above_vmax : bool
+        No crossing up to vmax at the nominal point, stable at vmin (Vcr > vmax).
+    mode_changes : str
+        Where the critical mode changes along the axis, located between the grid
+        points (:func:`mode_switches`, :meth:`ModeSwitch.text`; "" if nowhere).
     """
 
     parameter: str
@@ -617,6 +1203,10 @@ class StudyRow(Result):
     note: str
     critical_speed_min_at: float = float("nan")
     critical_speed_max_at: float = float("nan")
+    max_above_vmax: bool = False
+    min_below_vmin: bool = False
+    nominal_above_vmax: bool = False
+    mode_changes: str = ""
 
 
 def summary_table(gear: Gear, axes: Sequence[StudyAxis], studies: Sequence[xr.Dataset], *,
@@ -645,30 +1235,49 @@ def summary_table(gear: Gear, axes: Sequence[StudyAxis], studies: Sequence[xr.Da
         x, crit = ds[axis.name].values, ds.critical_speed.values
         d = s.derivative
         some = bool(np.isfinite(crit).any())
+        stable = (ds.stable_at_vmin.values if "stable_at_vmin" in ds
+                  else np.ones(crit.shape))
+        # censored: no crossing up to vmax (stable at vmin: Vcr > vmax), or unstable at
+        # vmin without one (Vcr <= vmin); no extreme of the resolved points is then one
+        above = ~np.isfinite(crit) & (stable == 1)
+        below = ~np.isfinite(crit) & (stable == 0)
+        found = located(ds, axis.name) if list(ds.attrs.get("speed_range_m_s", [])) == \
+            [vmin, vmax] else None
+        edges, switches = found if found is not None else locate(
+            gear, axis, x, crit, ds.critical_frequency.values, stable, vmin=vmin, vmax=vmax)
         # interior extremes refined between their grid neighbours (a grid point is not the
         # optimum); the ends of the range are where the grid says
         extremes = {e.kind: e for e in curve_extremes(
-            x, crit, axis_critical_speed(gear, axis, vmin=vmin, vmax=vmax))}
+            x, crit, axis_critical_speed(gear, axis, vmin=vmin, vmax=vmax), above=above,
+            below=below)}
         ends = {}
-        for kind, pick in (("maximum", np.nanargmax), ("minimum", np.nanargmin)):
+        for kind, pick, censored in (("maximum", np.nanargmax, above.any()),
+                                     ("minimum", np.nanargmin, below.any())):
             if kind in extremes:
                 ends[kind] = (extremes[kind].critical_speed_m_s, extremes[kind].at)
-            elif some:
+            elif some and not censored:
                 k = int(pick(crit))
                 ends[kind] = (float(crit[k]), float(x[k]))
             else:
                 ends[kind] = (float("nan"), float("nan"))
+        nominal = _axis_batch(gear, axis, vmin=vmin, vmax=vmax)(axis.nominal)[1]
         rows.append(StudyRow(
             parameter=axis.name, label=axis.label, unit=axis.unit, nominal=axis.nominal,
             critical_speed_m_s=s.critical_speed_m_s, dVcr_dp=d, elasticity=s.elasticity,
             direction="n/a" if not np.isfinite(d) else
                       ("raises" if d > 0 else "lowers") + " the critical speed",
             effect=curve_effect(x, crit, axis.unit, axis.name,
-                                extremes=list(extremes.values())),
+                                extremes=list(extremes.values()), above=above, vmax=vmax,
+                                edges=edges),
             range_start=axis.start, range_stop=axis.stop,
             critical_speed_min_m_s=ends["minimum"][0], critical_speed_max_m_s=ends["maximum"][0],
-            no_crossing=coverage(x, crit, vmax, axis.unit, axis.name), note=axis.note,
-            critical_speed_min_at=ends["minimum"][1], critical_speed_max_at=ends["maximum"][1]))
+            no_crossing=coverage(x, crit, vmax, axis.unit, axis.name, edges=edges),
+            note=axis.note,
+            critical_speed_min_at=ends["minimum"][1], critical_speed_max_at=ends["maximum"][1],
+            max_above_vmax=bool(above.any()), min_below_vmin=bool(below.any()),
+            nominal_above_vmax=bool(nominal.resolved[0] and nominal.stable_at_vmin[0]
+                                    and not np.isfinite(nominal.critical_speed[0])),
+            mode_changes="; ".join(w.text(axis.name, axis.unit) for w in switches)))
     return rows
 
 
@@ -701,7 +1310,9 @@ class StudySummary(Result):
               "elasticity": "1", "direction": "", "effect": "", "range_start": f"{PER_ROW}unit",
               "range_stop": f"{PER_ROW}unit", "critical_speed_min_m_s": "m/s",
               "critical_speed_max_m_s": "m/s", "no_crossing": "", "note": "",
-              "critical_speed_min_at": f"{PER_ROW}unit", "critical_speed_max_at": f"{PER_ROW}unit"}
+              "critical_speed_min_at": f"{PER_ROW}unit", "critical_speed_max_at": f"{PER_ROW}unit",
+              "max_above_vmax": "", "min_below_vmin": "", "nominal_above_vmax": "",
+              "mode_changes": ""}
 
     def to_pandas(self) -> Any:
         """One row per axis, as a :class:`pandas.DataFrame`.
@@ -718,27 +1329,60 @@ class StudySummary(Result):
                              columns=[f.name for f in fields(StudyRow)])
         return unit_frame(frame, self._UNITS)
 
+    def nominal_speed_text(self, row: StudyRow) -> str:
+        """A row's critical speed at the nominal point, as the table shows it [m/s]:
+        ``> 200`` where there is no crossing up to vmax (stable at vmin).
+
+        Parameters
+        ----------
+        row : StudyRow
+            One of :attr:`rows`.
+        """
+        if row.nominal_above_vmax:
+            return f"> {self.speed_range_m_s[1]:g}"
+        return _number(row.critical_speed_m_s, ".2f")
+
+    def speed_range_text(self, row: StudyRow) -> str:
+        """A row's critical speeds over the range, as the table shows them [m/s]:
+        ``151.6 to > 200`` where some point has no crossing up to vmax (censored above),
+        ``<= 0.5 to ...`` where some point is unstable at vmin without one.
+
+        Parameters
+        ----------
+        row : StudyRow
+            One of :attr:`rows`.
+        """
+        vmin, vmax = self.speed_range_m_s
+        low = f"<= {vmin:g}" if row.min_below_vmin else _number(row.critical_speed_min_m_s, ".1f")
+        high = f"> {vmax:g}" if row.max_above_vmax else _number(row.critical_speed_max_m_s, ".1f")
+        return f"{low} to {high}"
+
     def to_markdown(self) -> str:
         """The table as Markdown, with the notes and rules under it."""
-        def f(x: float, spec: str = ".4g") -> str:
-            return "-" if not np.isfinite(x) else format(x, spec)
-
+        f = _number
         vmin, vmax = self.speed_range_m_s
         lines = [f"# Parameter study: {self.title or self.source}", "",
                  f"Model `{self.model}`, speed range {vmin:g} to {vmax:g} m/s. Critical speed "
                  "= lowest destabilizing crossing; elasticity = (p/Vcr) dVcr/dp at the "
                  "nominal point (implicit-function theorem at the crossing); effect = what "
-                 "the critical speed does over the whole range.", "",
+                 f"the critical speed does over the whole range (> {vmax:g}: no crossing up "
+                 f"to {vmax:g} m/s); extremes and the ends of the stretches without a "
+                 "crossing are located between the grid points ((grid): a grid point).", "",
                  "| parameter | nominal | unit | Vcr [m/s] | dVcr/dp | elasticity | effect "
                  "| Vcr over range [m/s] | range | no crossing |",
                  "|---|---|---|---|---|---|---|---|---|---|"]
         for r in self.rows:
             lines.append(f"| {r.label} | {f(r.nominal)} | {r.unit} | "
-                         f"{f(r.critical_speed_m_s, '.2f')} | {f(r.dVcr_dp)} | "
+                         f"{self.nominal_speed_text(r)} | {f(r.dVcr_dp)} | "
                          f"{f(r.elasticity, '.3g')} | {r.effect} | "
-                         f"{f(r.critical_speed_min_m_s, '.1f')} to "
-                         f"{f(r.critical_speed_max_m_s, '.1f')} | "
+                         f"{self.speed_range_text(r)} | "
                          f"{f(r.range_start)} to {f(r.range_stop)} | {r.no_crossing or '-'} |")
+        switched = [r for r in self.rows if r.mode_changes]
+        if switched:
+            lines += ["", "Where the critical mode changes (located between the grid points; at "
+                      "a corner the two modes cross at the same speed and the critical speed "
+                      "is continuous):", ""]
+            lines += [f"* {r.label}: {r.mode_changes}." for r in switched]
         notes = [r for r in self.rows if r.note]
         if notes:
             lines += ["", "How other parameters follow each axis:", ""]
