@@ -330,7 +330,8 @@ class Gear(_GearData):
 
     def simulate(self, speed: float, t_end: float = 5.0, *, dt: float | None = None,
                  x0: Mapping[str, float] | None = None,
-                 impulse: Mapping[str, float] | None = None, runway: Runway | None = None,
+                 impulse: Mapping[str, float] | None = None,
+                 runway: Runway | str | None = None,
                  rtol: float = 1e-9, atol: float = 1e-9) -> SimulationResult:
         """Time response of the nonlinear model at one speed.
 
@@ -344,10 +345,12 @@ class Gear(_GearData):
             Output interval [s] (default: 1/40 of the least damped period).
         x0, impulse : mapping of state name -> value, optional
             Initial offsets from the equilibrium, and jumps at t = 0 (SI units).
-        runway : Runway, optional
-            Lateral runway input.
+        runway : Runway or str, optional
+            Lateral runway input, or its spec ``sine:AMPLITUDE:WAVELENGTH`` /
+            ``bump:AMPLITUDE:LENGTH`` [m] as ``--runway`` takes it.
         rtol, atol : float
-            Integrator tolerances.
+            Integrator tolerances, at most ``MAX_RTOL`` (1e-4) and ``MAX_ATOL`` (1e-6,
+            relative to the disturbance; :func:`shimmylab.nonlinear.simulation.simulate`).
 
         Returns
         -------

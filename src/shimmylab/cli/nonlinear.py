@@ -116,6 +116,13 @@ def _status_line(title: str, speed: float, s: Any, units: dict[str, str]) -> str
     if s.growth_rate_1_s is not None and s.forced is None:
         line += f", growth rate {s.growth_rate_1_s:.4g} 1/s"
     elif s.status in ("decaying", "growing") and s.fit_periods is not None \
+            and s.fit_periods < MIN_FIT_PERIODS and s.oscillation_end_s is not None:
+        # the oscillation died out within the record: lengthening adds no peaks
+        line += (f", growth rate not estimated (the oscillation has decayed below what its "
+                 f"peaks resolve by t = {s.oscillation_end_s:.3g} s: the fitted peaks span "
+                 f"{s.fit_periods} periods, fewer than {MIN_FIT_PERIODS}, and a longer run "
+                 "adds none)")
+    elif s.status in ("decaying", "growing") and s.fit_periods is not None \
             and s.fit_periods < MIN_FIT_PERIODS:
         line += (f", growth rate not estimated (the fitted peaks span {s.fit_periods} periods, "
                  f"fewer than {MIN_FIT_PERIODS}; lengthen --t-end)")
@@ -131,9 +138,14 @@ def _status_line(title: str, speed: float, s: Any, units: dict[str, str]) -> str
         line += f", frequency {s.frequency_hz:.4g} Hz"
     if len(s.modes) > 1 and s.forced is None:  # the record is a mixture: its other modes
         other = "the other" if len(s.modes) == 2 else "the others"
-        line += (f" (the slowest-decaying of {len(s.modes)} modes in the record; {other}: "
-                 + ", ".join(f"{m.growth_rate_1_s:.4g} 1/s at {m.frequency_hz:.4g} Hz"
-                             for m in s.modes[1:]) + ")")
+        # the mode reported comes first: the slowest one, or the slowest oscillating one
+        # where a slower creep (a real exponent) is listed after it
+        which = "slowest-decaying" if s.modes[0].growth_rate_1_s >= max(
+            m.growth_rate_1_s for m in s.modes) else "slowest-decaying oscillating"
+        line += (f" (the {which} of {len(s.modes)} modes in the record; {other}: "
+                 + ", ".join(f"{m.growth_rate_1_s:.4g} 1/s "
+                             + (f"at {m.frequency_hz:.4g} Hz" if m.frequency_hz > 0
+                                else "not oscillating") for m in s.modes[1:]) + ")")
     if s.diverged_at_s is not None:
         line += f" (stopped at t = {s.diverged_at_s:.4g} s)"
     return line

@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from shimmylab._io import Progress, report
-from shimmylab.errors import InputError, suggest
+from shimmylab.errors import InputError, check_number, suggest
 from shimmylab.linear.stability import MAX_SPEED, eigenvalues, has_inverse_speed, linearise
 from shimmylab.models import Gear, parse_number
 from shimmylab.results import Result, unit_frame
@@ -76,6 +76,20 @@ RUNWAY_WORK_ALLOWANCE = 10_000
 #: control far below what double precision resolves of the response, and it crawls
 #: (1e-320 never finishes)
 MIN_ATOL = 1e-20
+#: loosest ``rtol``. Measured on the seed gear (xiao2025-table1, from 0.01 rad) against the
+#: eigenvalues of A(V), with ``atol`` at MAX_ATOL too: at this bound every growth rate is
+#: within 2 % and every frequency within 0.05 % (60, 100, 148, 155 m/s: -5.590 for -5.503
+#: 1/s, -3.788 for -3.772, -0.2473 for -0.2456, 0.2189 for 0.2212; somieski1997 at 80 m/s
+#: -0.690 for -0.678). Looser, the error grows: 1e-3 gives 0.2380 at 155 m/s (8 %), 1e-2
+#: gives 0.3135 (42 %), and 1 calls the decaying gear at 60 m/s growing
+MAX_RTOL = 1e-4
+#: loosest ``atol`` (relative to the disturbance, as ``atol`` is: the integrator's absolute
+#: tolerance is ``atol`` times the largest |x0|, |impulse| or runway amplitude). The rate
+#: is fitted to peaks down to NOISE_FLOOR (1e-6) of the largest, and an absolute error
+#: control coarser than that reaches into them: on the seed gear at 60 m/s (-5.503 1/s),
+#: 1e-6 gives -5.503 over 3 s and -5.458 over 6 s, 1e-5 gives -4.790 (13 %), 1e-4 and
+#: looser no rate or frequency at all (the fit rejected; 1 gave 7.6 Hz from the peaks)
+MAX_ATOL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -171,7 +185,8 @@ class ForcedResponse(Result):
     forcing_frequency_hz : float
         ``V / wavelength`` [Hz]: the frequency at which the runway forces the gear.
     response_frequency_hz : float or None
-        Frequency of the steady response [Hz], from its peaks.
+        Frequency of the steady response [Hz]: the forced record's
+        :attr:`ResponseSummary.frequency_hz`.
     amplitude : dict of str -> float
         Steady forced amplitude of each state over the last fifth of the record
         (SI units of the state).
@@ -232,14 +247,20 @@ class ResponseSummary(Result):
         equilibrium (the states in :attr:`offset`); ``no_motion``: nothing moved
         (every state stays at its equilibrium: the disturbance is zero).
     growth_rate_1_s : float or None
-        Growth rate [1/s] of the slowest-decaying mode the modal fit finds in the
-        record (:attr:`modes`; for a limit cycle, of its last peaks); None for
+        Growth rate [1/s] of the slowest-decaying oscillating mode the modal fit finds
+        in the record, the shimmy (:attr:`modes`, the first; of the slowest mode where
+        it grows or none oscillates; for a limit cycle, of its last peaks); None for
         ``at_rest``, ``no_motion``, ``diverged``, where the fitted peaks span fewer
         than :data:`MIN_FIT_PERIODS` periods (see :attr:`fit_periods`), and where the
         record is not a sum of damped modes (:attr:`fit_residual`).
     frequency_hz : float or None
-        Frequency of that mode [Hz]; where no mode was fitted, from the mean spacing
-        of the peaks (None for ``at_rest`` and ``no_motion``).
+        Frequency of that mode [Hz]; where the peaks span too few periods for a rate
+        (and for ``diverged``: over the first half of its peaks), of the slowest-decaying
+        oscillating mode of a modal fit over the peaks; for a limit cycle, from the
+        spacing of its last five peaks. None where no modal fit is accepted or none of
+        its modes oscillates (never the spacing of the peaks of a decaying or growing
+        record: a creep the oscillation rides on, or a mode beating with it, moves them),
+        and for ``at_rest`` and ``no_motion``.
     amplitude : dict of str -> float
         Largest |state - equilibrium| over the last fifth of the record (SI).
     diverged_at_s : float or None
@@ -259,13 +280,22 @@ class ResponseSummary(Result):
         later half of the peaks); None where no peaks were fitted.
     modes : tuple of Mode
         The damped modes :func:`modal_fit` found in the fitted window, those with at
-        least :data:`MODE_MIN_SHARE` of the shimmy state's mean square, slowest-decaying
-        first: ``growth_rate_1_s`` and ``frequency_hz`` are the first one's. Empty where
-        no modal fit was made or accepted (a limit cycle, a short record, a fit that
-        leaves :data:`MODE_MIN_SHARE` or more of the record unexplained).
+        least :data:`MODE_MIN_SHARE` of the shimmy state's mean square (an oscillating
+        one: of its oscillating part), the reported one first (``growth_rate_1_s`` and
+        ``frequency_hz`` are its), then the others slowest-decaying first. Empty where no
+        growth rate was fitted (a limit cycle, a short record: its frequency may still
+        come from a fit, :attr:`fit_residual`) or no fit accepted (one that leaves
+        :data:`MODE_MIN_SHARE` or more of the record unexplained).
     fit_residual : float or None
         RMS of what the modal fit leaves unexplained, relative to the RMS of the window
         (all states, each scaled by its own RMS); None where no modal fit was made.
+    oscillation_end_s : float or None
+        For ``decaying`` and ``growing``: where the shimmy state's oscillation dies out
+        within the record, the time of its last peak above the noise floor [s], when the
+        record goes on for more than two periods after it (the oscillation has decayed
+        below what its peaks resolve: under :data:`NOISE_FLOOR` of the record, or under a
+        slower creep it rides on): a longer run adds no peaks. None where the peaks go on
+        to the end of the record.
     """
 
     status: str
@@ -278,6 +308,7 @@ class ResponseSummary(Result):
     fit_periods: int | None = None
     modes: tuple[Mode, ...] = ()
     fit_residual: float | None = None
+    oscillation_end_s: float | None = None
 
 
 @dataclass
@@ -385,6 +416,45 @@ class _NotFinite(Exception):
     def __init__(self, t: float):
         super().__init__(t)
         self.t = float(t)
+
+
+def _check_states(given: Any, what: str) -> dict[str, float] | None:
+    """``x0`` or ``impulse`` as a dict of state name -> float, or an InputError naming it."""
+    if given is None:
+        return None
+    if not isinstance(given, Mapping):
+        raise InputError(f"{what}: must be a mapping of state name -> value in SI units, such "
+                         f"as {{'theta': 0.01}} (got {type(given).__name__})")
+    out = {}
+    for name, v in given.items():
+        if not isinstance(name, str):
+            raise InputError(f"{what}: a state name must be a string (got {name!r})")
+        out[name] = check_number(f"{what} {name}", v)
+    return out
+
+
+def _check_runway_input(runway: Any) -> RunwayInput | None:
+    """``runway`` as a runway input: a :class:`Runway` (its fields checked), the spec string
+    :func:`parse_runway` reads (as ``--runway`` gives it), or an object with ``velocity``;
+    else an InputError naming ``runway``."""
+    if runway is None:
+        return None
+    if isinstance(runway, str):
+        return parse_runway(runway)
+    if isinstance(runway, Runway):
+        if runway.kind not in ("sine", "bump"):
+            raise InputError(f"runway: kind must be 'sine' or 'bump' (got {runway.kind!r})")
+        kind = "WAVELENGTH" if runway.kind == "sine" else "LENGTH"
+        amplitude = check_number("runway AMPLITUDE", runway.amplitude)
+        length = check_number(f"runway {kind}", runway.length)
+        if length <= 0:
+            raise InputError(f"runway {kind}: must be positive (got {length})")
+        return Runway(runway.kind, amplitude, length)
+    if not callable(getattr(runway, "velocity", None)):
+        raise InputError("runway: must be a Runway, a spec sine:AMPLITUDE:WAVELENGTH or "
+                         "bump:AMPLITUDE:LENGTH (m), or an object with velocity(t, speed) "
+                         f"[m/s] (got {type(runway).__name__})")
+    return runway
 
 
 def _check_disturbance(x0: Mapping[str, float] | None, impulse: Mapping[str, float] | None,
@@ -566,7 +636,8 @@ def output_rows(t_end: float, dt: float) -> int:
 
 def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None = None,
              x0: Mapping[str, float] | None = None, impulse: Mapping[str, float] | None = None,
-             runway: RunwayInput | None = None, rtol: float = 1e-9, atol: float = 1e-9,
+             runway: RunwayInput | str | None = None, rtol: float = 1e-9,
+             atol: float = 1e-9,
              progress: Progress | None = None) -> SimulationResult:
     """Simulate one response of the nonlinear model.
 
@@ -586,12 +657,16 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
     impulse : mapping, optional
         Jumps of states at t = 0 (an ideal impulse on a rate state, e.g.
         ``{"theta_dot": 0.5}`` rad/s).
-    runway : Runway, optional
-        Lateral runway input (or any object with ``velocity(t, speed)`` [m/s], such
-        as the test rig's flywheel).
+    runway : Runway or str, optional
+        Lateral runway input: a :class:`Runway`, its spec ``sine:AMPLITUDE:WAVELENGTH``
+        or ``bump:AMPLITUDE:LENGTH`` [m] (:func:`parse_runway`, as ``--runway`` takes
+        it), or any object with ``velocity(t, speed)`` [m/s], such as the test rig's
+        flywheel.
     rtol, atol : float
         Integrator tolerances (``atol`` relative to the size of the disturbance: the
-        largest |x0|, |impulse| or runway amplitude).
+        largest |x0|, |impulse| or runway amplitude), at most :data:`MAX_RTOL` (1e-4)
+        and :data:`MAX_ATOL` (1e-6): looser ones give growth rates, frequencies and
+        verdicts the eigenvalues do not bear out.
     progress : callable, optional
         ``progress(stage, t, t_end)``: the simulated time reached [s], at most
         every 1 % of the run (:data:`shimmylab._io.Progress`).
@@ -599,7 +674,10 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
     Raises
     ------
     InputError
-        For bad input, an initial offset at or beyond the divergence limits
+        For bad input (a number that is no finite real number, a bool among them; ``x0``
+        or ``impulse`` not a mapping; a ``runway`` that is no runway input; tolerances
+        beyond :data:`MAX_RTOL`, :data:`MAX_ATOL`), an initial offset at or beyond the
+        divergence limits
         (``x0``, ``impulse``; :func:`divergence_limits`: pi/2 rad for an angle,
         :data:`BLOWUP` for any other state), a runway given to a model without a runway input, a
         non-zero disturbance below :data:`MIN_DISTURBANCE`, a
@@ -608,7 +686,13 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
         :data:`RUNWAY_WORK_PER_PERIOD`, see :func:`_runway_budget`), and a failed
         integration (LSODA's message, naming the input: a failure is not a divergence).
     """
-    if not math.isfinite(speed) or speed < 0:
+    speed, t_end, rtol, atol = (check_number(name, value) for name, value in (
+        ("speed", speed), ("t_end", t_end), ("rtol", rtol), ("atol", atol)))
+    if dt is not None:
+        dt = check_number("dt", dt)
+    x0, impulse = _check_states(x0, "x0"), _check_states(impulse, "impulse")
+    runway = _check_runway_input(runway)
+    if speed < 0:
         raise InputError(f"speed: must be a finite speed >= 0 (got {speed})")
     if speed > MAX_SPEED:
         raise InputError(f"speed: {speed:g} m/s is beyond the {MAX_SPEED:g} m/s the engine "
@@ -619,16 +703,23 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
     if speed == 0 and has_inverse_speed(linearise(gear)):
         raise InputError("speed: the model has 1/V terms and is not defined at V = 0; "
                          "use V > 0")
-    for what, given in (("x0", x0), ("impulse", impulse)):
-        for name, v in (given or {}).items():
-            if not math.isfinite(v):
-                raise InputError(f"{what} {name}: must be a finite number (got {v})")
     for what, tol in (("rtol", rtol), ("atol", atol)):
-        if not math.isfinite(tol) or tol <= 0:
+        if tol <= 0:
             raise InputError(f"{what}: must be a positive tolerance (got {tol})")
     if atol < MIN_ATOL:
         raise InputError(f"atol: must be at least {MIN_ATOL:g} (MIN_ATOL, relative to the "
                          f"disturbance; got {atol:g})")
+    if rtol > MAX_RTOL:
+        raise InputError(f"rtol: {rtol:g} is looser than {MAX_RTOL:g} (MAX_RTOL), the loosest "
+                         "tolerance whose growth rates and frequencies agree with the "
+                         "eigenvalues; a looser one can give a wrong verdict (rtol 1 calls a "
+                         "decaying gear growing): give at most MAX_RTOL")
+    if atol > MAX_ATOL:
+        raise InputError(f"atol: {atol:g} is looser than {MAX_ATOL:g} (MAX_ATOL, relative to "
+                         "the disturbance, the largest |x0|, |impulse| or runway amplitude), "
+                         "the loosest whose growth rates and frequencies agree with the "
+                         "eigenvalues; a looser one lets the integration error into the "
+                         "decayed record the rate is fitted to: give at most MAX_ATOL")
     if runway is not None and not model.system_info(opts).ground:
         raise InputError(f"runway: the model {model.name} has no runway input (its equations "
                          "have no lateral velocity of the runway under the tire); a runway "
@@ -811,15 +902,17 @@ def classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
         self-excited motion. A record that still moves, but oscillates about a
         level away from the equilibrium (:data:`SETTLE_MIN_CROSSINGS`), is judged
         about that level (in ``offset``), not about the equilibrium.
-        ``growth_rate_1_s`` and ``frequency_hz``: of the slowest-decaying mode
-        :func:`modal_fit` finds over the span of the second half of the peaks above
-        the numerical noise floor (``modes``, ``fit_residual``), given only where
-        those span at least :data:`MIN_FIT_PERIODS` periods and the fit explains
-        the record (for a limit cycle, the rate over its last five peaks; for
-        motion without oscillation, from the envelope at the start and the end;
-        the frequency otherwise from the mean spacing of the peaks),
-        ``amplitude`` (state -> largest |dx| over the last fifth of the
-        record), ``diverged_at_s``, ``offset``, ``fit_periods``.
+        ``growth_rate_1_s`` and ``frequency_hz``: of the slowest-decaying oscillating
+        mode :func:`modal_fit` finds over the span of the second half of the peaks
+        above the numerical noise floor (``modes``, ``fit_residual``; of the slowest
+        mode where it grows or none oscillates), given only where those span at
+        least :data:`MIN_FIT_PERIODS` periods and the fit explains the record (for a
+        limit cycle, the rate and frequency of its last five peaks; for motion
+        without oscillation, the rate from the envelope at the start and the end);
+        with fewer periods, or diverged, the frequency alone, from a fit over the
+        peaks (:class:`ResponseSummary`), ``amplitude`` (state -> largest |dx| over
+        the last fifth of the record), ``diverged_at_s``, ``offset``, ``fit_periods``,
+        ``oscillation_end_s``.
     """
     out = _classify(t, dx, names, primary=primary, diverged_at=diverged_at,
                     equilibrium=equilibrium)
@@ -827,7 +920,8 @@ def classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
                            frequency_hz=out["frequency_hz"], amplitude=out["amplitude"],
                            diverged_at_s=out["diverged_at_s"], offset=out["offset"],
                            fit_periods=out["fit_periods"], modes=out["modes"],
-                           fit_residual=out["fit_residual"])
+                           fit_residual=out["fit_residual"],
+                           oscillation_end_s=out["oscillation_end_s"])
 
 
 # Thresholds of classify (all relative, so that they hold for any units and amplitude):
@@ -868,8 +962,10 @@ NO_MOTION_ROUNDOFF = 4.0
 #: amplitude of about 10 % of the record's: a weaker component beats the envelope by less
 #: than 10 %, and below it sit the nonlinear terms of a growing record (the seed gear at
 #: 155 m/s: a component at 3 times the growth rate, its cube, with a share of 2e-5) and
-#: the integration noise. A fit that leaves this share of the record unexplained is
-#: rejected: the record is then not a sum of damped modes (a nonlinear motion)
+#: the integration noise. An oscillating mode needs this share of the oscillating part of
+#: the shimmy state (less its creeping, non-oscillating components: :func:`modal_fit`). A
+#: fit that leaves this share of the record unexplained is rejected: the record is then
+#: not a sum of damped modes (a nonlinear motion)
 MODE_MIN_SHARE = 0.01
 #: the modal fit decimates its window to at most this many samples (its Gram matrix then
 #: takes a few ms per state), keeping at least MODE_MIN_SAMPLES_PER_PERIOD samples per
@@ -886,14 +982,30 @@ MODE_MIN_SAMPLES_PER_PERIOD = 20
 MODE_MAX_PENCIL = 100
 
 
-def _fit_peaks(t: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-    """The peaks of ``s`` a growth rate is fitted to: above the noise floor of the
-    integration (:data:`NOISE_FLOOR`), the later half of them; and whether ``s`` has
-    oscillation peaks at all (two or more above that floor)."""
+def _fit_peaks(t: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The peaks of ``s`` above the noise floor of the integration (:data:`NOISE_FLOOR`):
+    the times and heights of the later half of them, which a growth rate is fitted to, and
+    the times of all of them (``s`` oscillates where there are two or more)."""
     tp, yp = _peaks(t, s)
     keep = yp > NOISE_FLOOR * np.max(np.abs(s))
     tp, yp = tp[keep], yp[keep]
-    return tp[len(tp) // 2:], yp[len(yp) // 2:], len(tp) >= 2
+    return tp[len(tp) // 2:], yp[len(yp) // 2:], tp
+
+
+def _spacing(tp: np.ndarray) -> float:
+    """The mean frequency of peaks at the times ``tp`` (two or more) [Hz]."""
+    return float((len(tp) - 1) / (tp[-1] - tp[0]))
+
+
+def _reported(modes: tuple[Mode, ...]) -> tuple[Mode, ...]:
+    """The modes of a fit (slowest-decaying first) with the one a summary reports first: the
+    slowest-decaying oscillating mode, the shimmy (a slower creep it rides on, a real
+    exponent, is listed after it); the slowest mode where it grows (the record grows,
+    whether or not it oscillates) or where none oscillates."""
+    shown = modes[0]
+    if shown.growth_rate_1_s <= 0:
+        shown = next((m for m in modes if m.frequency_hz > 0), shown)
+    return (shown, *(m for m in modes if m is not shown))
 
 
 def modal_fit(t: np.ndarray, dx: np.ndarray, *, primary: int = 0,
@@ -929,7 +1041,10 @@ def modal_fit(t: np.ndarray, dx: np.ndarray, *, primary: int = 0,
     -------
     modes : tuple of Mode
         The modes (conjugate exponents once, frequency >= 0) with at least
-        :data:`MODE_MIN_SHARE` of the primary state's mean square, slowest-decaying first.
+        :data:`MODE_MIN_SHARE` of the primary state's mean square, slowest-decaying first;
+        an oscillating mode with that share of the primary state's oscillating part (its
+        mean square less the creeping components, those of real exponents only). Its
+        ``share`` is always of the whole.
     residual : float
         RMS of the fit's residual relative to the RMS of the (scaled) record.
     """
@@ -974,12 +1089,23 @@ def modal_fit(t: np.ndarray, dx: np.ndarray, *, primary: int = 0,
     clusters = np.split(upper, np.nonzero(np.diff(freq) >= resolved)[0] + 1)
     tt = h * np.arange(n)
     power = float(np.mean(x[:, k] ** 2))
+    # each cluster's part of the primary state, and whether it oscillates at all (real
+    # exponents only: a creep); an oscillation's share is judged against the oscillating
+    # motion, the record less its creeping components, which it may ride on at a small
+    # fraction of their size and still be all the oscillation there is (xiao2025-table2 at
+    # 100 m/s: a 118 Hz mode at 0.4 % of the mean square of a -6.3 1/s creep)
+    real_parts = [(parts[:, g] * np.where(lam[g].imag > 0, 2, 1)).real.sum(axis=1)
+                  for g in clusters]
+    creeps = [bool(np.all(lam[g].imag == 0)) for g in clusters]
+    creep = sum((r for r, c in zip(real_parts, creeps, strict=True) if c), np.zeros(n))
+    oscillating = float(np.mean((x[:, k] - creep) ** 2))
     modes = []
-    for group in clusters:
+    for group, real_part, flat in zip(clusters, real_parts, creeps, strict=True):
         analytic = parts[:, group].sum(axis=1)  # the cluster's part, upper half
-        real_part = (parts[:, group] * np.where(lam[group].imag > 0, 2, 1)).real.sum(axis=1)
-        share = float(np.mean(real_part ** 2) / power)
-        if not (np.isfinite(share) and share >= MODE_MIN_SHARE):
+        with np.errstate(all="ignore"):
+            share = float(np.mean(real_part ** 2) / power)
+            counted = share if flat else float(np.mean(real_part ** 2) / oscillating)
+        if not (np.isfinite(counted) and counted >= MODE_MIN_SHARE):
             continue
         if len(group) == 1:
             rate, f = float(lam[group[0]].real), float(lam[group[0]].imag / (2 * np.pi))
@@ -992,19 +1118,32 @@ def modal_fit(t: np.ndarray, dx: np.ndarray, *, primary: int = 0,
 
 
 def _fit_modes(out: dict[str, Any], t: np.ndarray, dx: np.ndarray, tp: np.ndarray,
-               primary: int) -> None:
-    """The growth rate and frequency of a decaying or growing record (into ``out``): the
-    slowest-decaying mode :func:`modal_fit` finds over the span of the fitted peaks
-    ``tp``, where the fit explains all but :data:`MODE_MIN_SHARE` of the record; the
-    status follows the sign of its rate (a mode that grows makes the record grow)."""
+               primary: int, *, rate: bool = True) -> None:
+    """The modal fit of a decaying, growing or diverging record over the span of the peak
+    times ``tp`` (into ``out``): :func:`modal_fit`, accepted where it explains all but
+    :data:`MODE_MIN_SHARE` of the record. The status of a decaying or growing record then
+    follows the sign of the slowest mode's rate (a mode that grows makes the record grow;
+    the slope of a few peaks of beating modes can have either sign). With ``rate``, the
+    growth rate and frequency are those of the mode :func:`_reported` picks, and the modes
+    are listed (that one first); else only the frequency, of the slowest-decaying
+    oscillating mode. No frequency where the fit is rejected or finds no oscillating mode
+    (never the spacing of the peaks: a creep under the oscillation, or another mode beating
+    with it, moves them)."""
     inside = (t >= tp[0]) & (t <= tp[-1])
     modes, residual = modal_fit(t[inside], dx[inside], primary=primary)
     out["fit_residual"] = residual
-    if modes and residual ** 2 < MODE_MIN_SHARE:
-        out["modes"] = modes
-        out["growth_rate_1_s"] = modes[0].growth_rate_1_s
-        out["frequency_hz"] = modes[0].frequency_hz
+    out["frequency_hz"] = None
+    if not (modes and residual ** 2 < MODE_MIN_SHARE):
+        return
+    if out["status"] in ("growing", "decaying"):  # not a diverged record's
         out["status"] = "growing" if modes[0].growth_rate_1_s > 0 else "decaying"
+    if rate:
+        shown = _reported(modes)
+        out.update(modes=shown, growth_rate_1_s=shown[0].growth_rate_1_s,
+                   frequency_hz=shown[0].frequency_hz)
+    else:
+        out["frequency_hz"] = next((m.frequency_hz for m in modes if m.frequency_hz > 0),
+                                   None)
 
 
 def _classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
@@ -1015,16 +1154,20 @@ def _classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
     amp = {name: float(np.max(np.abs(tail[:, k]))) for k, name in enumerate(names)}
     out: dict[str, Any] = {"status": "diverged", "growth_rate_1_s": None, "frequency_hz": None,
            "amplitude": amp, "diverged_at_s": diverged_at, "offset": {}, "fit_periods": None,
-           "modes": (), "fit_residual": None}
+           "modes": (), "fit_residual": None, "oscillation_end_s": None}
     eq = np.zeros(dx.shape[1]) if equilibrium is None else np.asarray(equilibrium, float)
     if diverged_at is None and np.all(np.abs(dx) <= NO_MOTION_ROUNDOFF * np.spacing(np.abs(eq))
                                       * (eq != 0)):
         out["status"] = "no_motion"
         return out
-    tp, yp, oscillates = _fit_peaks(t, dx[:, primary])
-    if len(tp) >= 2:
-        out["frequency_hz"] = float((len(tp) - 1) / (tp[-1] - tp[0]))
+    tp, yp, peaks = _fit_peaks(t, dx[:, primary])
     if diverged_at is not None:
+        # the frequency of a diverging record: the modal fit over the first half of its
+        # peaks, before it runs into the nonlinear range it leaves (the later half is no
+        # sum of damped modes); no growth rate
+        if len(peaks) >= 2:
+            _fit_modes(out, t, dx, peaks[: max(2, (len(peaks) + 1) // 2)], primary,
+                       rate=False)
         return out
     # what is left of the motion over the last fifth: the swing about the mean there
     largest = np.max(np.abs(dx), axis=0)
@@ -1048,11 +1191,14 @@ def _classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
     if np.any(settled):
         dx = dx - np.where(settled, mean, 0.0)
         out["offset"] = {name: float(mean[k]) for k, name in enumerate(names) if settled[k]}
-        tp, yp, oscillates = _fit_peaks(t, dx[:, primary])
-        out["frequency_hz"] = float((len(tp) - 1) / (tp[-1] - tp[0])) if len(tp) >= 2 \
-            else None
+        tp, yp, peaks = _fit_peaks(t, dx[:, primary])
     sustained = not still[primary]
-    if len(tp) >= 3 and np.all(yp > 0):
+    oscillates = len(peaks) >= 2
+    # the oscillation has died out within the record where its peaks end more than two of
+    # its periods before the record does: a longer run adds no peaks
+    ended = float(peaks[-1]) if oscillates and t[-1] - peaks[-1] > 2 / _spacing(peaks) \
+        else None
+    if len(tp) >= 3:
         sigma = float(np.polyfit(tp, np.log(yp), 1)[0])
         out["fit_periods"] = len(tp) - 1
         # a limit cycle: the last peaks are steady (1 %) and no longer grow or decay
@@ -1060,16 +1206,20 @@ def _classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
         tail_sigma = float(np.polyfit(last_t, np.log(last_y), 1)[0]) if len(last_t) >= 3 \
             else sigma
         steady = np.ptp(last_y) <= STEADY_SPREAD * np.max(last_y)
-        per_cycle = abs(tail_sigma) / out["frequency_hz"]
+        per_cycle = abs(tail_sigma) / _spacing(tp)
         scale = np.max(np.abs(dx[: max(2, len(t) // 20), primary])) + 1e-300
         if sustained and per_cycle < STEADY_PER_CYCLE and steady \
                 and last_y[-1] > CYCLE_MIN_AMPLITUDE * scale:
-            out["status"] = "limit_cycle"
-            out["growth_rate_1_s"] = tail_sigma
-        else:
-            out["status"] = "growing" if sigma > 0 else "decaying"
-            if out["fit_periods"] >= MIN_FIT_PERIODS:
-                _fit_modes(out, t, dx, tp, primary)
+            # a periodic motion: its frequency, the spacing of its last (steady) peaks
+            out.update(status="limit_cycle", growth_rate_1_s=tail_sigma,
+                       frequency_hz=_spacing(last_t))
+            return out
+        out["status"] = "growing" if sigma > 0 else "decaying"
+        out["oscillation_end_s"] = ended
+        if out["fit_periods"] >= MIN_FIT_PERIODS:
+            _fit_modes(out, t, dx, tp, primary)
+        else:  # too few periods for a rate: the frequency, from a fit over every peak
+            _fit_modes(out, t, dx, peaks, primary, rate=False)
         return out
     # too few oscillations: compare the envelope at the start and at the end
     start = np.max(np.abs(dx[: max(2, len(t) // 5)]), axis=0)
@@ -1080,6 +1230,8 @@ def _classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
     span = t[-1] - t[0]
     if oscillates:  # an oscillation too short to fit: no rate (its envelope would bias it)
         out["fit_periods"] = max(len(tp) - 1, 0)
+        out["oscillation_end_s"] = ended
+        _fit_modes(out, t, dx, peaks, primary, rate=False)
     elif span:
         out["growth_rate_1_s"] = float(np.log(max(ratio, 1e-300)) / (0.8 * span))
     return out
