@@ -323,9 +323,9 @@ def _check_names(cls: type[ParameterSet], values: Mapping[str, Any], where: str)
             raise InputError(f"{where}: unknown parameter '{name}'{suggest(name, known)}")
 
 
-def number_values(cls: type[ParameterSet], values: Mapping[str, Any], *,
+def number_values(parameters: type[ParameterSet], values: Mapping[str, Any], *,
                   where: str) -> dict[str, float]:
-    """``values`` as floats, each a parameter of ``cls`` given as a real number.
+    """``values`` as floats, each a parameter of ``parameters`` given as a real number.
 
     Real numbers are :func:`shimmylab.errors.is_real_number`: int, float and
     numpy's integer and floating scalars; not a bool, a string, None or an
@@ -334,8 +334,8 @@ def number_values(cls: type[ParameterSet], values: Mapping[str, Any], *,
 
     Parameters
     ----------
-    cls : type of ParameterSet
-        The model's parameters.
+    parameters : type of ParameterSet
+        The model's parameter set (``Model.Parameters``).
     values : mapping of str to object
         Parameter name -> value.
     where : str
@@ -351,7 +351,7 @@ def number_values(cls: type[ParameterSet], values: Mapping[str, Any], *,
         An unknown name (with the closest known one), or a value that is not a
         real number (``where: parameter 'Csh' = '80' is not a number``).
     """
-    _check_names(cls, values, where)
+    _check_names(parameters, values, where)
     out = {}
     for name, value in values.items():
         if not is_real_number(value):
