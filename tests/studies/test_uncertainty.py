@@ -475,3 +475,14 @@ def test_sensitivity_runs_resume_and_the_api_returns_typed_results(gear, tmp_pat
     assert mc.to_pandas().index.names == ["sample", "case"]
     assert mc.to_dict()["cases"][1]["samples"] == 256
     assert set(mc.to_xarray().critical_speed.dims) == {"sample", "case"}
+
+
+@pytest.mark.parametrize("method, samples", [(sobol, 2 ** 23), (morris, 2 ** 22)])
+def test_a_sensitivity_too_large_offers_no_option_it_does_not_take(method, samples):
+    """sobol/morris have no allow_large: the refusal must not tell the user to pass it."""
+    vs = tuple(Variable(n, n, "value", make_distribution("uniform", low=-math.pi, high=math.pi))
+               for n in ("x1", "x2", "x3"))
+    spec = UncertaintySpec(vs, np.eye(3))
+    with pytest.raises(InputError, match=r"^samples: [\d,]+ points") as exc:
+        method(spec, FunctionResponse(ishigami), samples=samples)
+    assert "allow_large" not in str(exc.value) and "--allow-large" not in str(exc.value)

@@ -273,7 +273,7 @@ def sobol(spec: UncertaintySpec, response: Any, *, samples: int = 1024,
     check_samples("sobol", samples, confidence, resamples, chunk)
     columns = spec.active(scenarios)
     problem = _problem(spec, columns, (0.0, 1.0))
-    check_size(samples * (len(columns) + 2), what="samples")
+    check_size(samples * (len(columns) + 2), what="samples", liftable=False)
     u = sobol_sample.sample(problem, samples, calc_second_order=False, scramble=True,
                             seed=seed)
     job = {"kind": "sobol", "spec": repr(spec), "response": repr(response), "samples": samples,
@@ -337,7 +337,7 @@ def morris(spec: UncertaintySpec, response: Any, *, samples: int = 64, levels: i
         raise InputError(f"levels: must be an even integer >= 4 (got {levels!r})")
     columns = spec.active(scenarios)
     problem = _problem(spec, columns, MORRIS_RANGE)
-    check_size(samples * (len(columns) + 1), what="samples")
+    check_size(samples * (len(columns) + 1), what="samples", liftable=False)
     u = morris_sample.sample(problem, samples, num_levels=levels, seed=seed)
     job = {"kind": "morris", "spec": repr(spec), "response": repr(response), "samples": samples,
            "levels": levels, "seed": seed, "scenarios": list(scenarios), "chunk": chunk}
