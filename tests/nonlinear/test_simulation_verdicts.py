@@ -56,8 +56,8 @@ def test_speed_zero_cli_says_at_rest(capsys, tmp_path):
                           "--quiet")
     assert code == 0, err
     first = text.splitlines()[0]
-    assert "limit_cycle" not in first and "Hz" not in first and "growth rate" not in first
-    assert "at_rest" in first and "comes to rest" in first
+    assert "limit cycle" not in first and "Hz" not in first and "growth rate" not in first
+    assert ": at rest (" in first and "comes to rest" in first and "_" not in first
     rows = list(csv.reader(out.open()))
     theta_end = float(rows[-1][2])
     assert f"theta {theta_end:.4g} rad" in first  # the offset printed is the CSV's last row
@@ -125,7 +125,8 @@ def test_no_motion_cli(capsys):
                           "theta=0", "--quiet")
     assert code == 0, err
     first = text.splitlines()[0]
-    assert "no_motion" in first and "growth rate" not in first and "decaying" not in first
+    assert ": no motion (" in first and "growth rate" not in first and "decaying" not in first
+    assert "_" not in first  # words for people; the machine value no_motion is --json's
 
 
 # -------------------------------------------------- 4. an input the integrator cannot follow

@@ -164,6 +164,21 @@ def test_uncertainty_summary_equals_the_uncertainty_command(page, report_file, t
     ds = xr.open_dataset(tmp_path / "unc" / "samples.nc")
     vcr = ds.critical_speed.sel(case="leaky-damper").values
     assert value(page, "uncertainty:leaky-damper:probability") == np.mean(vcr < 100.0)
+    # the failures each probability rests on, counted over those samples; fewer than
+    # ROUGH_FAILURES: the page says it is rough in the words of the command's summary.md
+    import html as html_lib
+
+    from shimmylab.studies.uncertainty import ROUGH_FAILURES
+
+    for case in ("tolerances", "leaky-damper", "worn-tire"):
+        k = int(np.sum(ds.critical_speed.sel(case=case).values < 100.0))
+        assert value(page, f"uncertainty:{case}:failures") == k
+        assert text(page, f"uncertainty:{case}:failures") == str(k)
+        note = next((line[2:] for line in md.splitlines() if line.startswith(f"* {case}:")),
+                    None)
+        assert (note is not None) == (k < ROUGH_FAILURES), case
+        if note is not None:
+            assert f"<li>{html_lib.escape(note, quote=False)}</li>" in html, case
 
 
 def test_time_histories_are_below_and_above_the_critical_speed(page, report_file):
@@ -173,7 +188,8 @@ def test_time_histories_are_below_and_above_the_critical_speed(page, report_file
                                            r"([0-9.]+)", html)]
     assert sorted(set(speeds))[0] < vcr < sorted(set(speeds))[-1]
     assert text(page, "sim:0:status") == "decaying"
-    assert text(page, "sim:1:status") in ("growing", "limit_cycle", "diverged")
+    assert text(page, "sim:1:status") in ("growing", "limit cycle", "diverged")
+    assert page.values["sim:1:status"][0] in ("growing", "limit_cycle", "diverged")
 
 
 def test_every_command_in_the_report_runs_and_agrees(report_file, tmp_path, monkeypatch):

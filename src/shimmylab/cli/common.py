@@ -11,7 +11,7 @@ from __future__ import annotations
 import contextlib
 import sys
 from collections.abc import Iterator
-from typing import Annotated, Any
+from typing import IO, Annotated, Any, cast
 
 import typer
 from rich import box
@@ -64,10 +64,34 @@ PlotOpt = Annotated[str | None, typer.Option(
     "--plot", help="Figure file; the extension picks the format (.png, .pdf, .svg, ...).")]
 
 
+class _Stdout:
+    """``sys.stdout`` (looked up at each write: a test's capture replaces it) with the trailing
+    spaces of every line removed. Rich draws a markdown table's blank top and bottom edges as
+    spaces the table's width: a pipe received lines of 120 spaces."""
+
+    def __init__(self) -> None:
+        self._line = ""
+
+    def write(self, text: str) -> int:
+        *done, self._line = (self._line + text).split("\n")
+        if done:
+            sys.stdout.write("".join(line.rstrip(" ") + "\n" for line in done))
+        return len(text)
+
+    def flush(self) -> None:
+        if self._line:
+            sys.stdout.write(self._line)
+            self._line = ""
+        sys.stdout.flush()
+
+    def __getattr__(self, name: str) -> Any:  # isatty, encoding, fileno: stdout's
+        return getattr(sys.stdout, name)
+
+
 def _console() -> Console:
     # emoji=False: text is printed as given (no ":name:" codes; nor their table's import)
-    return Console(width=160 if not sys.stdout.isatty() else None, highlight=False, markup=False,
-                   emoji=False, soft_wrap=True)
+    return Console(file=cast(IO[str], _Stdout()), width=160 if not sys.stdout.isatty() else None,
+                   highlight=False, markup=False, emoji=False, soft_wrap=True)
 
 
 def _gear(source: str | None, sets: list[str] | None, tire: str | None,

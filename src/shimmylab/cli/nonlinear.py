@@ -95,13 +95,14 @@ def simulate(source: SourceArg = None,
         rate = (f", growth rate {f.free_growth_rate_1_s:.4g} 1/s"
                 if f.free_growth_rate_1_s is not None else "")
         print(f"forced by the runway at {f.forcing_frequency_hz:.4g} Hz; free motion (forcing "
-              f"removed): {f.free_motion}{rate}; linear stability at this speed: "
-              f"{f.linear_verdict}")
+              f"removed): {f.free_motion.replace('_', ' ')}{rate}; linear stability at this "
+              f"speed: {f.linear_verdict}")
 
 
 def _status_line(title: str, speed: float, s: Any, units: dict[str, str]) -> str:
     """The first line ``simulate`` prints: the status of the response ``s`` and its numbers."""
-    line = f"{title} at V = {speed:g} m/s: {s.status}"
+    # the status in words (limit cycle, at rest); the machine value (limit_cycle) in --json
+    line = f"{title} at V = {speed:g} m/s: {s.status.replace('_', ' ')}"
     offsets = ", ".join(f"{k} {v:.4g} {units[k]}" for k, v in s.offset.items())
     if s.status == "no_motion":
         line += " (nothing moved: every state stays at its equilibrium; the disturbance is zero)"

@@ -238,8 +238,9 @@ def test_spectra(file: Annotated[str, typer.Argument(help="UFF (.uff/.unv) or CS
     if plot:
         from shimmylab.plots.testbench import spectra_figure
 
+        # the peaks printed below, marked; an open band is shown to a few times the highest
         fig = spectra_figure([(c.name, s) for c, s in zip(channels, spectra, strict=True)],
-                             title=file, fmin=lo, fmax=hi)
+                             title=file, fmin=lo, fmax=hi, peaks=found)
     if psd_out:
         import csv
 

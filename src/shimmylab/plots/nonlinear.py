@@ -7,7 +7,7 @@ from typing import Any
 from matplotlib.figure import Figure
 
 from shimmylab.models import Gear
-from shimmylab.plots.common import panels, wrap_title
+from shimmylab.plots.common import axis_label, panels, wrap_title
 
 __all__ = ["time_history_figure", "bifurcation_figure"]
 
@@ -38,7 +38,7 @@ def time_history_figure(gear: Gear, result: Any, *, ax: Any = None) -> Figure:
         a.grid(alpha=0.3)
     axes[-1].set_xlabel("time t [s]")
     s = result.summary
-    status = s.status if s is not None else ""
+    status = s.status.replace("_", " ") if s is not None else ""  # words: "limit cycle"
     axes[0].set_title(wrap_title(f"{gear.title or gear.source} at V = {result.speed_m_s:g} m/s:"
                                  f" {status}"), fontsize=9)
     fig.tight_layout()
@@ -82,7 +82,8 @@ def bifurcation_figure(result: Any, *, ax: Any = None, title: str | None = None)
     state = result.branches[0].state if result.branches else "torsion"
     name = "speed" if param == "V" else param
     unit = ds[name].attrs.get("units", "-") if name in ds else "-"
-    a.set_xlabel("forward speed V [m/s]" if param == "V" else f"{param} [{unit}]")
+    meaning = ds[name].attrs.get("long_name", "") if name in ds and param != "V" else ""
+    a.set_xlabel(axis_label(param, "m/s" if param == "V" else unit, meaning))
     a.set_ylabel(f"limit-cycle amplitude of {state} [rad]")
     fixed = f" at V = {result.speed_m_s:g} m/s" if result.speed_m_s is not None else ""
     a.set_title(wrap_title(f"{title or ds.attrs.get('source', '')}{fixed}\nsolid stable, dashed "

@@ -11,7 +11,7 @@ from matplotlib.figure import Figure
 from shimmylab.linear.eigen import linearisation, mode_shapes, track_modes
 from shimmylab.linear.stability import CriticalSpeedResult
 from shimmylab.models import Gear
-from shimmylab.plots.common import panels, wrap_title
+from shimmylab.plots.common import axis_label, panels, wrap_title
 
 __all__ = ["vgf_figure", "speed_scan", "vgf_speeds", "vgf_curves",
            "ModeCurve"]
@@ -92,7 +92,7 @@ def vgf_figure(gear: Gear, result: CriticalSpeedResult, *, ax: Any = None,
     ax1.set_ylim(bottom - pad, top + pad)
     ax1.set_ylabel("damping ratio -Re/|lambda| [-]\n(below 0: growing, unstable)")
     ax2.set_ylabel("frequency Im(lambda)/(2 pi) [Hz]")
-    ax2.set_xlabel("forward speed V [m/s]")
+    ax2.set_xlabel(axis_label("V", "m/s"))
     ax1.legend(fontsize=7, loc="best")
     crit = result.critical_speed_m_s
     opts = ", ".join(f"{k}: {v}" for k, v in gear.options.items())

@@ -11,7 +11,7 @@ from matplotlib.figure import Figure
 from matplotlib.transforms import ScaledTranslation
 
 from shimmylab.linear.stability import critical_speeds
-from shimmylab.plots.common import panels, wrap_title
+from shimmylab.plots.common import axis_label, panels, parameter_meaning, wrap_title
 from shimmylab.plots.stability import vgf_figure
 from shimmylab.studies.oneparam import located, mode_switches
 
@@ -204,10 +204,6 @@ def axis_scale(values: np.ndarray) -> str:
 def _to_axes(values: Any, scale: str) -> Any:
     """Values in the coordinates of an axis drawn with ``scale``."""
     return np.log10(values) if scale == "log10" else values
-
-
-def _axis_label(name: str, unit: str, scale: str) -> str:
-    return f"log10 of {name} [{unit}]" if scale == "log10" else f"{name} [{unit}]"
 
 
 def _scale_axes(a: Any, xscale: str, yscale: str) -> None:
@@ -523,8 +519,8 @@ def map_figure(ds: Any, curves: Any, xname: str, yname: str, *, title: str = "",
     draw_criticality(a, curves, points)
     ux = ds[xname].attrs.get("units", "")
     uy = ds[yname].attrs.get("units", "")
-    a.set_xlabel(_axis_label(ds[xname].attrs.get('long_name', xname), ux, sx))
-    a.set_ylabel(_axis_label(ds[yname].attrs.get('long_name', yname), uy, sy))
+    a.set_xlabel(axis_label(xname, ux, ds[xname].attrs.get("long_name", ""), scale=sx))
+    a.set_ylabel(axis_label(yname, uy, ds[yname].attrs.get("long_name", ""), scale=sy))
     if curves or handles:  # below the axes: inside, it hid the curves it lay on
         legend_below(a, [*a.get_legend_handles_labels()[0], *handles], grow=ax is None)
     attrs = ds.attrs
@@ -587,10 +583,12 @@ def legend_below(a: Any, handles: Any = None, *, grow: bool = False) -> Any:
 
 def _gear_head(attrs: Any) -> str:
     """The gear in a title: ``source (model, options)`` from a dataset's attributes
-    (:func:`shimmylab._io.base_attrs`)."""
-    opts = ", ".join(f"{k[7:]} {v}" for k, v in attrs.items() if k.startswith("option_"))
-    model = f"{attrs.get('model', '')}{', ' + opts if opts else ''}"
-    return f"{attrs.get('source', '')} ({model})"
+    (:func:`shimmylab._io.base_attrs`); the model is not repeated when the source is its
+    name (``thota-7dof (force magic)``, was ``thota-7dof (thota-7dof, force magic)``)."""
+    opts = [f"{k[7:]} {v}" for k, v in attrs.items() if k.startswith("option_")]
+    source, model = str(attrs.get("source", "")), str(attrs.get("model", ""))
+    inside = ", ".join([*([model] if model and model != source else []), *opts])
+    return f"{source} ({inside})" if inside else source
 
 
 def hopf_curves_figure(result: Any, *, ax: Any = None, title: str = "") -> Figure:
@@ -625,8 +623,10 @@ def hopf_curves_figure(result: Any, *, ax: Any = None, title: str = "") -> Figur
                label=f"curve {i}: {curve_name(c)} ({c.kind}{crit})")
         label_modes(a, c)
     draw_criticality(a, result.curves, result.points)
-    a.set_xlabel(f"{result.xname} [{result.xunit}]")
-    a.set_ylabel(f"{result.yname} [{result.yunit}]")
+    a.set_xlabel(axis_label(result.xname, result.xunit,
+                            parameter_meaning(result.model, result.xname)))
+    a.set_ylabel(axis_label(result.yname, result.yunit,
+                            parameter_meaning(result.model, result.yname)))
     if result.curves:  # below the axes, as a map's
         legend_below(a, grow=ax is None)
     a.grid(alpha=0.3)
@@ -681,7 +681,8 @@ def sweep_figure(result: Any, *, ax: Any = None) -> Figure:
     lo, hi = ds.attrs["speed_range_m_s"]
 
     def label(d: str, scale: str) -> str:
-        return _axis_label(d, ds[d].attrs.get('units', '-'), scale)
+        return axis_label(d, ds[d].attrs.get("units", "-"), ds[d].attrs.get("long_name", ""),
+                          scale=scale)
 
     if len(dims) == 1:
         sx = axis_scale(ds[dims[0]].values)
@@ -780,7 +781,7 @@ def limit_figure(result: Any, *, ax: Any = None) -> Figure:
         a.annotate(f"{result.kind} {result.parameter} = {result.value:.4g} {result.unit}",
                    (result.value, result.target_m_s), xytext=(5, 8),
                    textcoords="offset points", fontsize=8)
-    a.set_xlabel(f"{result.parameter} [{result.unit}]")
+    a.set_xlabel(axis_label(result.parameter, result.unit, result.label))
     a.set_ylabel("critical shimmy speed [m/s]")
     a.set_xlim(*result.range)
     a.set_ylim(0, top * 1.05)

@@ -9,31 +9,52 @@ command line saves them). Without ``fig`` a new figure is made with
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
 
+from shimmylab.plots.common import axis_label, wrap_title
 from shimmylab.testbench.correlation import CorrelationResult
 from shimmylab.testbench.files import QUANTITIES, UNITS
-from shimmylab.testbench.spectra import CampaignSummary, Spectrum, find_peaks, noise_floor
+from shimmylab.testbench.spectra import (
+    CampaignSummary,
+    Peak,
+    Spectrum,
+    find_peaks,
+    noise_floor,
+)
 
-__all__ = ["spectra_figure", "trends_figure", "correlation_figure"]
+__all__ = ["spectra_figure", "trends_figure", "correlation_figure", "PEAK_SPAN"]
 
 
 def _figure(fig: Figure | None, size: tuple[float, float]) -> Figure:
     return Figure(figsize=size) if fig is None else fig
 
 
+#: with peaks marked and no upper band edge, the frequency axis ends at this many times the
+#: highest marked peak (a 20 m/s rig run's peaks at 6 to 19 Hz filled the left 2 % of a
+#: 0-1000 Hz axis)
+PEAK_SPAN = 4.0
+
+
 def spectra_figure(spectra: Sequence[tuple[str, Spectrum]], *, title: str = "",
                    fmin: float | None = None, fmax: float | None = None,
-                   min_snr: float | None = None, fig: Figure | None = None) -> Figure:
+                   min_snr: float | None = None, peaks: Sequence[Iterable[Peak]] | None = None,
+                   fig: Figure | None = None) -> Figure:
     """Amplitude spectra on a log scale, one panel each.
 
     With ``min_snr``, each panel also shows the noise threshold (``min_snr``
     times the :func:`~shimmylab.testbench.spectra.noise_floor`) and marks the
     largest peak above it (circle) and the largest peak below it when that is
     larger (cross, "below noise").
+
+    With ``peaks`` (the peaks ``test spectra`` prints), each is marked by a
+    numbered triangle above it and listed in the panel's legend (frequency and
+    amplitude, as printed); with no upper band edge (``fmax`` None or inf) the
+    frequency axis then ends at :data:`PEAK_SPAN` (4) times the highest marked
+    peak (at most the Nyquist frequency), said in the title, so that the peaks
+    are spread over the axis rather than crammed at its left end.
 
     Parameters
     ----------
@@ -46,6 +67,9 @@ def spectra_figure(spectra: Sequence[tuple[str, Spectrum]], *, title: str = "",
         Nyquist frequency; ``inf`` is the Nyquist frequency).
     min_snr : float, optional
         Noise factor of the peaks used (the campaign summary's ``min_snr``).
+    peaks : sequence of PeakList (or of sequences of Peak), optional
+        The peaks to mark, one per spectrum (largest first, as
+        :func:`~shimmylab.testbench.spectra.find_peaks` returns them).
     fig : Figure, optional
         An empty figure to draw on.
 
@@ -53,13 +77,23 @@ def spectra_figure(spectra: Sequence[tuple[str, Spectrum]], *, title: str = "",
     -------
     Figure
     """
+    if peaks is not None and len(peaks) != len(spectra):
+        raise ValueError("peaks: one sequence of peaks per spectrum")
+    marks = [list(found) for found in peaks] if peaks is not None else None
     fig = _figure(fig, (7, 2.2 * len(spectra) + 0.8))
     axes = np.atleast_1d(fig.subplots(len(spectra), 1))
-    for ax, (label, s) in zip(axes, spectra, strict=True):
-        top = s.frequency[-1] if fmax is None or math.isinf(fmax) else fmax
+    marked = [p.frequency_hz for found in marks or () for p in found]
+    open_top = fmax is None or math.isinf(fmax)
+    span = PEAK_SPAN * max(marked) if marked and open_top else None
+    for j, (ax, (label, s)) in enumerate(zip(axes, spectra, strict=True)):
+        top = float(s.frequency[-1] if fmax is None or math.isinf(fmax) else fmax)
+        if span is not None:
+            top = min(top, span)
         keep = (s.frequency > 0) & (s.frequency <= top) & (s.frequency >= (fmin or 0.0))
         shown = s.amplitude[keep]
         ax.semilogy(s.frequency[keep], np.where(shown > 0, shown, np.nan), lw=0.8)
+        if span is not None:
+            ax.set_xlim(fmin or 0.0, top)
         if min_snr is not None:
             lo, hi = fmin or 0.0, math.inf if fmax is None else fmax
             ax.semilogy(s.frequency, min_snr * noise_floor(s, fmin=lo, fmax=hi), "--",
@@ -75,13 +109,24 @@ def spectra_figure(spectra: Sequence[tuple[str, Spectrum]], *, title: str = "",
                         label=f"below noise, not used: {p.frequency_hz:.4g} Hz")
             ax.legend(fontsize=6, loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=3,
                       frameon=False, borderaxespad=0.1)
+        if marks is not None and marks[j]:
+            for i, p in enumerate(marks[j]):  # as printed: frequency to 0.1 mHz, 4 digits
+                ax.plot(p.frequency_hz, p.amplitude * 1.6, "v", color="tab:red", ms=5,
+                        label=f"{i + 1}: {p.frequency_hz:.4f} Hz, {p.amplitude:.4g} {s.unit}")
+                ax.annotate(str(i + 1), (p.frequency_hz, p.amplitude * 1.6), xytext=(0, 5),
+                            textcoords="offset points", ha="center", fontsize=7,
+                            color="tab:red")
+            ax.set_ylim(top=max(ax.get_ylim()[1], 15 * max(p.amplitude for p in marks[j])))
+            ax.legend(fontsize=7, loc="upper right", title="peaks", title_fontsize=7)
         ax.set_ylabel(f"{s.quantity} [{s.unit}]")
         ax.grid(alpha=0.3, which="both")
         ax.set_title(str(label), fontsize=8, loc="left")
-    axes[-1].set_xlabel("frequency [Hz]")
+    cut = span is not None and span < max(s.frequency[-1] for _, s in spectra)
+    axes[-1].set_xlabel("frequency [Hz]" + (f" (shown to {PEAK_SPAN:g} x the highest marked "
+                                            f"peak, {span:.4g} Hz)" if cut else ""))
     first = spectra[0][1]
-    fig.suptitle(f"{title}\nsingle-sided peak amplitude spectra ({first.window} window, "
-                 f"{first.detrend} trend removed)", fontsize=9)
+    fig.suptitle(wrap_title(f"{title}\nsingle-sided peak amplitude spectra ({first.window} "
+                            f"window, {first.detrend} trend removed)", 100), fontsize=9)
     fig.tight_layout()
     return fig
 
@@ -124,7 +169,7 @@ def trends_figure(summary: CampaignSummary, *, fig: Figure | None = None) -> Fig
         ax.set_ylabel(f"peak {q} [{UNITS[q]}]")
         ax2.set_ylabel("its frequency [Hz]", color="tab:orange")
         ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("taxi speed V [m/s]")
+    axes[-1].set_xlabel(axis_label("V", "m/s", "taxi speed"))
     axes[0].set_title(f"largest spectral peak standing {summary.min_snr:g} times above the "
                       "noise floor, against taxi speed", fontsize=9)
     fig.tight_layout()
@@ -184,7 +229,7 @@ def correlation_figure(result: CorrelationResult, *, title: str = "",
     ax2.axhline(0, color="0.5", lw=0.8)
     ax1.set_ylabel("frequency [Hz]")
     ax2.set_ylabel("damping ratio [-]")
-    ax2.set_xlabel("taxi speed V [m/s]")
+    ax2.set_xlabel(axis_label("V", "m/s", "taxi speed"))
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)

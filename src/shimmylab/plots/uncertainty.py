@@ -13,6 +13,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from shimmylab.plots.common import panels, wrap_title
+from shimmylab.plots.studies import legend_below
 
 __all__ = ["cdf_figure", "convergence_figure", "indices_figure", "frequency_figure"]
 
@@ -57,10 +58,25 @@ def cdf_figure(result: Any, ax: Any = None) -> Figure:
     req = result.cases[0].required_speed_m_s if result.cases else math.nan
     if math.isfinite(req):
         a.axvline(req, color="k", ls="--", lw=1)
-        text = "\n".join(f"{c.case}: P = {c.probability:.3g} [{c.probability_low:.2g}, "
-                         f"{c.probability_high:.2g}]" for c in result.cases)
-        a.annotate(f"V required {req:g} m/s\n{text}", (req, 0.98), va="top", ha="left",
-                   fontsize=8, xytext=(4, 0), textcoords="offset points")
+        # the failures each P rests on: one failure in 4096 is not an estimate to trust
+        from shimmylab.studies.uncertainty import ROUGH_FAILURES
+
+        def rests(c: Any) -> str:
+            if c.failures == 0:
+                return "no failure"
+            return f"{c.failures} failure{'' if c.failures == 1 else 's'}" + \
+                (": rough" if c.failures < ROUGH_FAILURES else "")
+
+        text = "\n".join(f"{c.case}: {c.probability:.3g} [{c.probability_low:.2g}, "
+                         f"{c.probability_high:.2g}], {rests(c)}" for c in result.cases)
+        if any(c.rough for c in result.cases):
+            text += f"\n(rough: fewer than {ROUGH_FAILURES} failures)"
+        right = req > 0.5 * (v[0] + v[-1])  # the text on the side with room
+        a.annotate(f"V required {req:g} m/s: P(Vcr < V) [interval]\n{text}", (req, 0.98),
+                   va="top",
+                   ha="right" if right else "left", fontsize=7,
+                   xytext=(-4 if right else 4, 0), textcoords="offset points",
+                   bbox=dict(boxstyle="round,pad=0.3", fc="white", ec="0.7", alpha=0.85))
     a.set_xlabel("speed [m/s]")
     a.set_ylabel("P(first critical speed < speed)")
     a.set_ylim(-0.01, 1.01)
@@ -73,8 +89,39 @@ def cdf_figure(result: Any, ax: Any = None) -> Figure:
     return fig
 
 
+#: horizontal spacing [points] of the error bars of several cases at one sample count, and
+#: the gap left of them of the "no failure yet" bounds (which would otherwise cover them)
+DODGE_PT = 5.0
+BOUND_GAP_PT = 8.0
+
+
+def _shifted(a: Any, artists: Any, dx: float) -> None:
+    """Move ``artists`` (drawn in data coordinates on ``a``) ``dx`` points to the right."""
+    from matplotlib.transforms import offset_copy
+
+    shift = offset_copy(a.transData, fig=a.get_figure(root=True), x=dx, y=0.0, units="points")
+    for artist in artists:
+        artist.set_transform(shift)
+
+
 def convergence_figure(result: Any, ax: Any = None) -> Figure:
     """``P(Vcr < V_required)`` and its interval as the number of samples grows.
+
+    An estimate is drawn by how many failures it rests on (the ``failures`` of
+    :attr:`MonteCarloResult.convergence`):
+
+    * at least :data:`~shimmylab.studies.uncertainty.ROUGH_FAILURES` (10):
+      filled markers joined by a line, with their intervals;
+    * 1 to 9: open markers with their intervals, **not joined**, the number of
+      failures written beside each (a rough estimate: one failure in ``n``
+      samples is ``1/n``, and joined such points draw a slope of -1 that looks
+      like convergence);
+    * none yet: only the upper bound of the interval (grey triangles; one
+      series for every such case, the bound depending on ``n`` alone).
+
+    The error bars of several cases at one ``n`` are spread a few points apart
+    (:data:`DODGE_PT`) and the triangles drawn :data:`BOUND_GAP_PT` points left
+    of them, so that neither covers the other; the data stay at ``n``.
 
     Parameters
     ----------
@@ -85,6 +132,8 @@ def convergence_figure(result: Any, ax: Any = None) -> Figure:
     -------
     matplotlib.figure.Figure
     """
+    from shimmylab.studies.uncertainty import ROUGH_FAILURES
+
     fig, (a,) = panels(ax, 1, figsize=(8.0, 4.5))
     conv = result.convergence
     if not conv.data_vars:
@@ -92,33 +141,64 @@ def convergence_figure(result: Any, ax: Any = None) -> Figure:
                transform=a.transAxes)
         return fig
     n = conv.n.values
+    counts = {str(case): (conv.failures.sel(case=case).values if "failures" in conv else
+                          np.rint(conv.probability.sel(case=case).values * n))
+              for case in conv.case.values}
+    drawn = [c for c in counts if (counts[c] > 0).any()]  # cases with a failure to draw
     floor = []
     bounds: dict[float, float] = {}  # n -> upper bound with no failure: the same for every case
     none_yet: list[str] = []
+    rough = False
     for i, case in enumerate(conv.case.values):
         c = conv.sel(case=case)
         p, lo, hi = c.probability.values, c.probability_low.values, c.probability_high.values
-        some = p > 0
-        if some.any():  # a case with no failure at all has no line to draw
-            a.errorbar(n[some], p[some], yerr=[p[some] - lo[some], hi[some] - p[some]],
-                       fmt="o-", ms=3, capsize=2, color=f"C{i}", label=str(case))
-        if (~some).any():  # no failure yet: what the run can say is the upper bound
+        k = counts[str(case)]
+        dx = DODGE_PT * (drawn.index(str(case)) - (len(drawn) - 1) / 2) if str(case) in \
+            drawn else 0.0
+        enough, few = k >= ROUGH_FAILURES, (k > 0) & (k < ROUGH_FAILURES)
+        if enough.any():
+            bars = a.errorbar(n[enough], p[enough],
+                              yerr=[p[enough] - lo[enough], hi[enough] - p[enough]],
+                              fmt="o-", ms=3, capsize=2, color=f"C{i}", label=str(case))
+            _shifted(a, bars.get_children(), dx)
+        if few.any():  # rough: open, not joined, each with its count
+            bars = a.errorbar(n[few], p[few], yerr=[p[few] - lo[few], hi[few] - p[few]],
+                              fmt="o", ms=4, mfc="white", capsize=2, color=f"C{i}", ls="none",
+                              label=None if enough.any() else str(case))
+            _shifted(a, bars.get_children(), dx)
+            for x, y, kk in zip(n[few], p[few], k[few], strict=True):
+                a.annotate(f"{int(kk)}", (x, y), xytext=(dx + 4, 2), textcoords="offset points",
+                           fontsize=7, color=f"C{i}")
+            rough = True
+        if (k == 0).any():  # no failure yet: what the run can say is the upper bound
             none_yet.append(str(case))
-            bounds.update(zip(n[~some].tolist(), hi[~some].tolist(), strict=True))
-        floor += [x for x in (*p[some], *lo[lo > 0], *hi) if x > 0]
+            bounds.update(zip(n[k == 0].tolist(), hi[k == 0].tolist(), strict=True))
+        floor += [x for x in (*p[k > 0], *lo[lo > 0], *hi) if x > 0]
     if bounds:  # one series: per-case markers with no failure would lie on one another
-        a.plot(list(bounds), list(bounds.values()), "v", mfc="none", color="0.3",
-               label=f"no failure yet, upper bound ({', '.join(none_yet)})")
+        line, = a.plot(list(bounds), list(bounds.values()), "v", mfc="none", color="0.3",
+                       label=f"no failure yet, upper bound ({', '.join(none_yet)})")
+        spread = DODGE_PT * (len(drawn) - 1) / 2 if drawn else 0.0
+        _shifted(a, [line], -(spread + BOUND_GAP_PT))
     a.set_xscale("log")
     if floor:
         a.set_yscale("log")
         a.set_ylim(min(floor) / 3, min(1.5, 3 * max(floor)))
-    a.set_xlabel("samples")
+    a.set_xlabel("samples n")
     a.set_ylabel(f"P(Vcr < {conv.attrs['required_speed_m_s']:g} m/s)")
     a.grid(alpha=0.3, which="both")
-    a.legend(fontsize=8, title=f"{result.confidence:g} interval ({result.interval})",
-             title_fontsize=8)
-    a.set_title(_title(result, "convergence of the probability"), fontsize=9)
+    handles = a.get_legend_handles_labels()[0]
+    if rough:  # what the open markers mean, once for every case
+        from matplotlib.lines import Line2D
+
+        handles.append(Line2D([], [], marker="o", ms=4, mfc="white", color="0.3", ls="none",
+                              label=f"open: fewer than {ROUGH_FAILURES} failures, a rough "
+                                    "estimate (not joined; beside it: the failures)"))
+    a.set_title(_title(result, f"convergence of the probability (bars: its "
+                               f"{result.confidence:g} interval, {result.interval})"),
+                fontsize=9)
+    # below the axes: inside, it covered the error bars of the smallest probabilities
+    legend_below(a, handles, grow=ax is None)
+    fig.tight_layout()
     return fig
 
 

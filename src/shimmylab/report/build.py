@@ -526,7 +526,8 @@ def build_report(gear: Gear, *, required: float | None = None, uncertainty: str 
         commands[f"time history {len(histories)}"] = cmd
         figures.append(EmbeddedFigure(
             f"sim-{len(histories)}", f"Time history at {speed:g} m/s ({relation})",
-            f"Response to the default initial disturbance: {sim.summary.status}.",
+            f"Response to the default initial disturbance: "
+            f"{sim.summary.status.replace('_', ' ')}.",
             command("simulate", src, *args, "--plot", f"sim-{speed:g}.png"),
             _png(time_history_figure(g, sim))))
 

@@ -233,6 +233,9 @@ class LimitResult(Result):
         The limit is the end of the scanned range (the gear still passes there, and the
         model accepts values beyond it): the true limit lies at or beyond ``value``, a
         bound, not the answer (widen the range).
+    label : str
+        The parameter in words, as figures label it (``"Shimmy damper damping"``,
+        ``"strut height Lg"``; "": the name alone).
     """
 
     parameter: str
@@ -249,6 +252,7 @@ class LimitResult(Result):
     scan_critical_speed_m_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     scan_stable_at_vmin: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     at_range_end: bool = False
+    label: str = ""
     _figure = "shimmylab.plots.studies:limit_figure"
 
     @property
@@ -397,7 +401,8 @@ def limit_value(gear: Gear, axis: StudyAxis, *, speed: float, margin_: float = 1
                        critical_speed_at_value_m_s=crit, note=axis.note, rules=gear.rules(),
                        scan=values, scan_critical_speed_m_s=np.where(
                            scan.stable_at_vmin, scan.critical_speed, np.nan),
-                       scan_stable_at_vmin=scan.stable_at_vmin.copy(), at_range_end=at_end)
+                       scan_stable_at_vmin=scan.stable_at_vmin.copy(), at_range_end=at_end,
+                       label=axis.label)
 
 
 def _pair(range_: Any) -> tuple[float, float]:

@@ -93,7 +93,7 @@ __all__ = [
     "DISTRIBUTIONS", "Distribution", "Variable", "Change", "Scenario", "UncertaintySpec",
     "load_spec", "parse_spec", "GearResponse", "FunctionResponse", "gear_response",
     "evaluate_unit", "sample_unit", "check_run", "proportion_interval", "MonteCarloResult",
-    "CaseSummary",
+    "CaseSummary", "ROUGH_FAILURES",
     "monte_carlo", "SAMPLERS", "BLOCK",
 ]
 
@@ -1153,6 +1153,12 @@ def proportion_interval(k: np.ndarray | int, n: np.ndarray | int, *, confidence:
 
 INTERVALS = ("clopper-pearson", "wilson")
 
+#: fewer failures than this and a Monte Carlo ``P(Vcr < V_required)`` is a rough estimate:
+#: its coefficient of variation, ``sqrt((1 - P) / (n P))``, about ``1/sqrt(failures)``,
+#: exceeds ``1/sqrt(10) = 32 %`` (one failure: 100 %, and the estimate is whichever sample
+#: happened to fall below); the summary says so and what to run for a better one
+ROUGH_FAILURES = 10
+
 
 @dataclass(frozen=True)
 class CaseSummary(Result):
@@ -1218,6 +1224,49 @@ class CaseSummary(Result):
         too_few = self.quantile_status.get(q) == "too few samples"
         return "n/a (too few samples)" if too_few else "> vmax"
 
+    @property
+    def rough(self) -> bool:
+        """True if :attr:`probability` rests on fewer than :data:`ROUGH_FAILURES` failures
+        (none included; False without a required speed)."""
+        return math.isfinite(self.required_speed_m_s) and self.failures < ROUGH_FAILURES
+
+    def failures_text(self) -> str:
+        """What :attr:`probability` rests on: ``"1 failure in 4096 samples"``."""
+        return f"{self.failures} failure{'' if self.failures == 1 else 's'} in " \
+               f"{self.samples} samples"
+
+    def probability_note(self) -> str:
+        """Why :attr:`probability` is rough and what to run for a better one; ``""`` if it
+        rests on at least :data:`ROUGH_FAILURES` failures (or no speed is required).
+
+        A probability from ``k < ROUGH_FAILURES`` failures has a coefficient of
+        variation of about ``1/sqrt(k)``; the better estimates are more samples
+        (about ``ROUGH_FAILURES / P`` for that many failures, as a power of 2 for
+        Sobol' points) or importance sampling about the design point
+        (:func:`shimmylab.studies.reliability.reliability`, ``--form``).
+        """
+        if not self.rough:
+            return ""
+        req, n = self.required_speed_m_s, self.samples
+        what = f"P(Vcr < {req:g} m/s)"
+        if self.failures == 0:
+            head = (f"{self.case}: no failure in {n} samples: {what} is below "
+                    f"{self.probability_high:.3g} (the upper bound of its interval), and the "
+                    "run says no more. For an estimate: ")
+            more = "more samples"
+        else:
+            cov = math.sqrt((1 - self.probability) / (n * self.probability))
+            head = (f"{self.case}: {what} = {self.probability:.3g} rests on "
+                    f"{self.failures_text()}: a rough estimate (fewer than {ROUGH_FAILURES} "
+                    f"failures; coefficient of variation about {100 * cov:.0f} %). For a "
+                    "better one: ")
+            need = max(2 * n, 1 << max(0, math.ceil(math.log2(ROUGH_FAILURES
+                                                              / self.probability))))
+            more = (f"more samples (--samples {need} gives about {ROUGH_FAILURES} failures "
+                    "if P is near this estimate)")
+        return (f"{head}importance sampling about the design point (shimmylab uncertainty "
+                f"--form; library: studies.reliability.reliability), or {more}.")
+
 
 QUANTILES = (0.001, 0.01, 0.05, 0.5, 0.95)
 
@@ -1237,8 +1286,9 @@ class MonteCarloResult(DatasetResult):
         speed, pointwise confidence bounds and the simultaneous
         Dvoretzky-Kiefer-Wolfowitz band.
     convergence : xarray.Dataset
-        On ``n`` (samples used) and ``case``: ``P(Vcr < V_required)`` and its
-        interval as the run grows (empty without a required speed).
+        On ``n`` (samples used) and ``case``: ``P(Vcr < V_required)``, its
+        interval and the ``failures`` it rests on as the run grows (empty without
+        a required speed).
     cases : list of CaseSummary
     confidence : float
         Level of every interval.
@@ -1307,8 +1357,8 @@ class MonteCarloResult(DatasetResult):
         rule = "|---|---|---|"
         if math.isfinite(req):
             head += (f" P(Vcr < {req:g} m/s) | {self.confidence:g} interval "
-                     f"({self.interval}) |")
-            rule += "---|---|"
+                     f"({self.interval}) | failures |")
+            rule += "---|---|---|"
         qs = list(self.cases[0].quantiles) if self.cases else []
         head += "".join(f" Vcr {q.replace('q', '').replace('_', '.')} % [m/s] |" for q in qs)
         head += " f 50 % [Hz] |"
@@ -1318,13 +1368,17 @@ class MonteCarloResult(DatasetResult):
             row = f"| {c.case} | {c.censored} | {c.unstable_at_vmin} |"
             if math.isfinite(req):
                 row += f" {f(c.probability, '.3g')} | {f(c.probability_low, '.3g')} to " \
-                       f"{f(c.probability_high, '.3g')} |"
+                       f"{f(c.probability_high, '.3g')} | {c.failures} of {c.samples} |"
             row += "".join(f" {c.quantile_text(q)} |" for q in qs)
             row += f" {f(c.frequency_quantiles.get('q50', math.nan), '.2f')} |"
             lines.append(row)
         if math.isfinite(req):
-            lines += ["", "A probability of 0 means no failure among the samples: the upper "
-                      "bound of its interval is what the run can say."]
+            lines += ["", f"P is the share of the samples that fail (Vcr < {req:g} m/s), "
+                      f"rough when fewer than {ROUGH_FAILURES} do; a probability of 0 means "
+                      "no failure among the samples: the upper bound of its interval is what "
+                      "the run can say."]
+            notes = [c.probability_note() for c in self.cases if c.rough]
+            lines += ["", *(f"* {t}" for t in notes)] if notes else []
         return "\n".join(lines) + "\n"
 
     def to_dict(self) -> dict[str, Any]:
@@ -1594,7 +1648,7 @@ def _convergence(ds: xr.Dataset, names: list[str], req: float, confidence: float
         return xr.Dataset()
     n = ds.sizes["sample"]
     counts = sorted({*(1 << k for k in range(4, int(n).bit_length()) if (1 << k) <= n), n})
-    p, lo, hi = [], [], []
+    p, lo, hi, kk = [], [], [], []
     for name in names:
         fail = np.cumsum(ds[out].sel(case=name).values < req)
         k = fail[np.array(counts) - 1]
@@ -1602,7 +1656,11 @@ def _convergence(ds: xr.Dataset, names: list[str], req: float, confidence: float
         p.append(k / np.array(counts))
         lo.append(a)
         hi.append(b)
+        kk.append(k)
     data = {
+        "failures": (("n", "case"), np.array(kk, dtype=np.int64).T,
+                     {"units": "1", "long_name": f"samples with Vcr < {req:g} m/s among the "
+                      "first n"}),
         "probability": (("n", "case"), np.array(p).T,
                         {"units": "1", "long_name": f"P(Vcr < {req:g} m/s) from the first n "
                          "samples"}),
