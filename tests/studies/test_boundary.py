@@ -365,7 +365,9 @@ def test_hopf_curves_plot_names_the_gear_and_imports_no_matplotlib(result):
                                                       result.options)
     fig = result.plot()
     title = fig.axes[0].get_title()
-    assert title.startswith("thota-7dof (thota-7dof") and "Hopf curves" in title
+    # the source is the model's name: said once (was "thota-7dof (thota-7dof, force magic)")
+    assert title.startswith("thota-7dof (force magic): Hopf curves") and \
+        title.count("thota-7dof") == 1
     same = hopf_curves_figure(result).axes[0]
     assert title == same.get_title()
     assert fig.axes[0].get_legend_handles_labels()[1] == same.get_legend_handles_labels()[1]
