@@ -184,8 +184,10 @@ def test_hopf_curves_figure_names_the_gear(gear7):
 
     res = gear7.hopf_curves(V=sl.linspace(0.5, 100, 2), Fz=sl.linspace(20e3, 120e3, 2))
     title = hopf_curves_figure(res).axes[0].get_title()
-    # as the map figure names it: source (model, options), from the result itself
-    assert title.startswith(f"{gear7.source} ({gear7.model.name}") and "Hopf curves" in title
+    # as the map figure names it: source (model, options), from the result itself; a source
+    # that is the model's name is said once (was "thota-7dof (thota-7dof, force magic)")
+    assert gear7.source == gear7.model.name == "thota-7dof"
+    assert title.startswith("thota-7dof (force magic): Hopf curves")
     assert res.plot().axes[0].get_title() == title
 
 
@@ -198,7 +200,7 @@ def test_boundary_cli_figure_names_the_gear(tmp_path, monkeypatch):
     code = run(["boundary", "thota-7dof", "--grid", "V=0.5:100", "--grid", "Fz=20000:120000",
                 "--no-lyapunov", "--plot", str(tmp_path / "b.png")])
     assert code == 0
-    assert saved[0].startswith("thota-7dof (thota-7dof")
+    assert saved[0].startswith("thota-7dof (force magic): ")
 
 
 def test_colour_scale_is_symmetric_and_shows_the_weaker_side(api_map):
