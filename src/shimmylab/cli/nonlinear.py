@@ -102,17 +102,22 @@ def simulate(source: SourceArg = None,
 def _status_line(title: str, speed: float, s: Any, units: dict[str, str]) -> str:
     """The first line ``simulate`` prints: the status of the response ``s`` and its numbers."""
     # the status in words (limit cycle, at rest); the machine value (limit_cycle) in --json
+    from shimmylab.nonlinear.simulation import MIN_FIT_PERIODS, MIN_JUDGE_PERIODS, MODE_MIN_SHARE
+
     line = f"{title} at V = {speed:g} m/s: {s.status.replace('_', ' ')}"
     offsets = ", ".join(f"{k} {v:.4g} {units[k]}" for k, v in s.offset.items())
     if s.status == "no_motion":
         line += " (nothing moved: every state stays at its equilibrium; the disturbance is zero)"
+    elif s.status == "too_short":
+        line += (f" to judge (too few peaks for a fit, and fewer than {MIN_JUDGE_PERIODS} periods "
+                 "of the slowest oscillating mode of the linearisation at this speed: at least "
+                 f"{s.judge_s:.3g} s; lengthen --t-end)")
     elif s.status == "at_rest":
         line += (" (the motion has stopped: the gear comes to rest away from its equilibrium, "
                  f"at {offsets} from it)")
     elif s.offset:  # settling about a level held by a persistent input (classify)
         line += (f" (about a steady offset from its equilibrium, at {offsets} from it: the "
                  "motion is measured about that level)")
-    from shimmylab.nonlinear.simulation import MIN_FIT_PERIODS, MODE_MIN_SHARE
 
     if s.growth_rate_1_s is not None and s.forced is None:
         line += f", growth rate {s.growth_rate_1_s:.4g} 1/s"

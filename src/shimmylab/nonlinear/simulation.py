@@ -190,7 +190,8 @@ class ForcedResponse(Result):
     amplitude : dict of str -> float
         Steady forced amplitude of each state over the last fifth of the record
         (SI units of the state).
-    free_motion : {"decaying", "growing", "limit_cycle", "diverged", "at_rest", "no_motion"}
+    free_motion : {"decaying", "growing", "limit_cycle", "diverged", "at_rest", "no_motion", \
+"too_short"}
         What the gear does once the forcing is removed: the run continued
         from its final state with a smooth runway, classified alone.
     free_growth_rate_1_s : float or None
@@ -239,8 +240,11 @@ class ResponseSummary(Result):
     Attributes
     ----------
     status : {"decaying", "growing", "limit_cycle", "diverged", "forced", "at_rest", \
-"no_motion"}
-        ``limit_cycle`` only for sustained self-excited periodic motion; a gear
+"no_motion", "too_short"}
+        ``too_short``: the record is too short to say whether the motion grows
+        (:attr:`judge_s`: the peaks it holds are too few for a fit, and its envelope
+        is no measure of a mode a few periods of which it does not hold; growth rate
+        and frequency None). ``limit_cycle`` only for sustained self-excited periodic motion; a gear
         whose free motion decays but that is driven by a persistent runway input
         is ``forced`` (its forced response in :attr:`forced`); ``at_rest``: the
         motion has stopped within the record with the gear held away from its
@@ -296,6 +300,10 @@ class ResponseSummary(Result):
         below what its peaks resolve: under :data:`NOISE_FLOOR` of the record, or under a
         slower creep it rides on): a longer run adds no peaks. None where the peaks go on
         to the end of the record.
+    judge_s : float or None
+        For ``too_short``: the shortest record that can be judged [s],
+        :data:`MIN_JUDGE_PERIODS` periods of the slowest oscillating mode of the
+        linearisation at this speed (damping ratio below :data:`JUDGE_MAX_DAMPING`).
     """
 
     status: str
@@ -309,6 +317,7 @@ class ResponseSummary(Result):
     modes: tuple[Mode, ...] = ()
     fit_residual: float | None = None
     oscillation_end_s: float | None = None
+    judge_s: float | None = None
 
 
 @dataclass
@@ -821,11 +830,50 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
                               state_units=tuple(model.state_units))
     result.summary = classify(sol.t, x - eq, model.state_names, primary=primary_state(gear),
                               diverged_at=diverged, equilibrium=eq)
+    if speed > 0:
+        result.summary = _judged(result.summary, (e or eigenvalues(gear, speed)).eigenvalues,
+                                 float(sol.t[-1] - sol.t[0]))
     if isinstance(runway, Runway) and runway.kind == "sine" and diverged is None and speed > 0 \
             and result.summary.status != "no_motion":
         result.summary = _forced(gear, result, runway, dt=dt, rtol=rtol, atol=atol,
                                  progress=progress)
     return result
+
+
+#: a record is judged (growing or decaying) from its envelope or from fewer than three peaks
+#: only where it holds at least this many periods of the linearisation's slowest
+#: oscillating mode: over less, the start and end of a beat or of one swing decide
+#: (Table 1 at 100 m/s over 0.02 s read "growing 96.9 1/s", over 0.05 s "decaying
+#: -34.2 1/s", for modes of -3.77 and -4.88 1/s; at 155 m/s over 0.05 s "decaying",
+#: unstable at +0.22 1/s)
+MIN_JUDGE_PERIODS = 3
+#: the modes that set that time: oscillating ones with a damping ratio below this (a more
+#: damped mode is gone within about a period and shapes no verdict)
+JUDGE_MAX_DAMPING = 0.5
+
+
+def _judged(s: ResponseSummary, eigs: np.ndarray, span: float) -> ResponseSummary:
+    """``s``, or ``too_short`` where the record cannot show whether the motion grows.
+
+    Only a verdict from the envelope or from fewer than three peaks (``fit_periods``
+    None or below 2) is checked: against :data:`MIN_JUDGE_PERIODS` periods of the
+    slowest oscillating mode of ``eigs`` (the linearisation at the run's speed) whose
+    damping ratio is below :data:`JUDGE_MAX_DAMPING`. A record long enough for that,
+    whose shimmy state still shows no peaks to fit, keeps its verdict but no envelope
+    rate where such a mode exists (the envelope of an oscillation is no mode's rate).
+    """
+    if s.status not in ("growing", "decaying") or (s.fit_periods or 0) >= 2:
+        return s
+    mag = np.abs(eigs)
+    slow = (eigs.imag > 1e-6 * mag) & (-eigs.real < JUDGE_MAX_DAMPING * mag)
+    if not slow.any():
+        return s  # no oscillating mode to miss: the envelope is the motion's own
+    need = MIN_JUDGE_PERIODS * 2 * np.pi / float(np.min(eigs.imag[slow]))
+    if span >= need:
+        return replace(s, growth_rate_1_s=None) if s.fit_periods is None else s
+    return replace(s, status="too_short", growth_rate_1_s=None, frequency_hz=None, modes=(),
+                   fit_residual=None, fit_periods=None, oscillation_end_s=None,
+                   judge_s=float(need))
 
 
 def _forced(gear: Gear, result: SimulationResult, runway: Runway, *, dt: float, rtol: float,
@@ -1113,7 +1161,9 @@ def modal_fit(t: np.ndarray, dx: np.ndarray, *, primary: int = 0,
             keep = np.abs(analytic) > 0
             rate = float(np.polyfit(tt[keep], np.log(np.abs(analytic[keep])), 1)[0])
             f = float(np.polyfit(tt, np.unwrap(np.angle(analytic)), 1)[0] / (2 * np.pi))
-        modes.append(Mode(rate, max(f, 0.0), share))
+        # under one cycle over the window is no oscillation the record shows (a cluster of
+        # exponents about 0 Hz fitted 1.3e-16 Hz): a creep, frequency 0
+        modes.append(Mode(rate, f if f >= resolved else 0.0, share))
     return tuple(sorted(modes, key=lambda m: -m.growth_rate_1_s)), residual
 
 

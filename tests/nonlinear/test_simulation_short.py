@@ -1,0 +1,59 @@
+"""A record too short to judge says so: no verdict from one swing or from the ends of a beat."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import shimmylab as sl
+from shimmylab.cli import run
+from shimmylab.linear.stability import linearise
+from shimmylab.nonlinear.simulation import JUDGE_MAX_DAMPING, MIN_JUDGE_PERIODS
+
+
+def _need(gear, speed: float) -> float:
+    """MIN_JUDGE_PERIODS periods of the slowest underdamped mode, from numpy's eigenvalues."""
+    lam = np.linalg.eigvals(linearise(gear)(np.array([float(speed)]))[0])
+    slow = lam[(lam.imag > 0) & (-lam.real < JUDGE_MAX_DAMPING * np.abs(lam))]
+    return MIN_JUDGE_PERIODS * 2 * np.pi / slow.imag.min()
+
+
+@pytest.mark.parametrize("speed, t_end", [(100.0, 0.02), (100.0, 0.05), (155.0, 0.05),
+                                          (60.0, 0.03)])
+def test_a_record_shorter_than_its_slowest_mode_is_too_short(speed, t_end):
+    """Table 1 at 100 m/s read 'growing 96.9 1/s' over 0.02 s (every mode decays), at
+    155 m/s 'decaying' over 0.05 s (unstable at +0.22 1/s)."""
+    g = sl.load()
+    s = g.simulate(speed=speed, t_end=t_end).summary
+    assert s.status == "too_short"
+    assert s.growth_rate_1_s is None and s.frequency_hz is None and not s.modes
+    assert s.judge_s == pytest.approx(_need(g, speed), rel=1e-9)
+    assert t_end < s.judge_s
+
+
+@pytest.mark.parametrize("speed, verdict", [(100.0, "decaying"), (155.0, "growing")])
+def test_a_record_as_long_as_needed_is_judged_as_the_eigenvalues_say(speed, verdict):
+    g = sl.load()
+    lam = np.linalg.eigvals(linearise(g)(np.array([speed]))[0])
+    assert (verdict == "growing") == (lam.real.max() > 0)
+    s = g.simulate(speed=speed, t_end=1.2 * _need(g, speed)).summary
+    assert s.status == verdict and s.judge_s is None
+
+
+def test_the_command_says_how_long_to_run(capsys):
+    code = run(["simulate", "--speed", "100", "--t-end", "0.05"])
+    out = capsys.readouterr().out
+    assert code == 0
+    line = out.splitlines()[0]
+    assert "too short to judge" in line and "lengthen --t-end" in line
+    assert f"at least {_need(sl.load(), 100.0):.3g} s" in line
+
+
+def test_no_mode_under_one_cycle_of_its_window_is_called_a_frequency():
+    """xiao2025-table2 at 100 m/s over 0.05 s printed 1.27e-16 Hz (a cluster about 0 Hz):
+    the frequency is the 118.47 Hz mode's, as numpy's eigenvalues give it."""
+    g = sl.load("xiao2025-table2")
+    lam = np.linalg.eigvals(linearise(g)(np.array([100.0]))[0])
+    f = [x.imag / (2 * np.pi) for x in lam if 100 < x.imag / (2 * np.pi) < 200]
+    s = g.simulate(speed=100.0, t_end=0.05).summary
+    assert s.frequency_hz == pytest.approx(f[0], rel=1e-4)
