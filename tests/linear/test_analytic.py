@@ -314,3 +314,33 @@ def test_formula_report_is_what_the_cli_prints(capsys):
     with pytest.raises(InputError, match=r"^vmin/vmax: "):
         formula_report(gear, vmin=5.0, vmax=1.0, latex=True)
     assert equilibrium_values(load_source("somieski1997")) == {}
+
+
+@pytest.mark.parametrize("values", [
+    # two random gears around Table 1 (benchmarks/critical_speed.py's set, rng 7, numbers 0
+    # and 10) whose H_(n-1) roots sympy returns as a multiple of a CRootOf (a Mul)
+    dict(m=17.84046766221368, R=0.10356268740360525, H1=0.33954778058398166,
+         Lg=0.7853467733321391, L=0.038200147267913445, Lcg=0.029178009572930687,
+         I=0.846842847919612, Ks=235910.65957395724, Cs=0.008899102359585513,
+         Ktheta=3157.726522905939, Ctheta=0.016340458134157836, K1=129633.7821157346,
+         C1=0.009113797024905812, KDelta=134112.56814635306, CDelta=300.07964131094155,
+         Kphi=0.5307898248373626, Cphi=1.135402203874124, sigma=0.19497600439511711,
+         Csh=105.81804585356527),
+    dict(m=11.415763518911378, R=0.15799549466815116, H1=0.2903818143209969,
+         Lg=0.6455229006986669, L=0.06681057998981732, Lcg=0.004730441221030497,
+         I=1.2652816540342844, Ks=100261.59681785727, Cs=0.012228348544807309,
+         Ktheta=2990.327772564126, Ctheta=0.037292990802069347, K1=109365.33861373304,
+         C1=0.005263158253481962, KDelta=150750.74061329142, CDelta=156.79141085179867,
+         Kphi=1.8173003839302788, Cphi=0.45614835357220784, sigma=0.3770565286349113,
+         Csh=70.89672153760725),
+])
+def test_exact_crossings_of_roots_sympy_writes_as_a_product(values):
+    """exact_crossings refused these as 'omega^2 is 0/0 (a degenerate crossing)': the root
+    was a Mul, not a CRootOf, and omega^2 was evaluated at it symbolically."""
+    gear = load_source("xiao2025-table1").with_values(**values)
+    exact = exact_crossings(gear, vmin=0, vmax=200)
+    engine = critical_speeds(gear, vmin=0, vmax=200).crossings
+    assert len(exact) == len(engine) >= 1
+    for e, c in zip(exact, engine, strict=True):
+        assert e.speed_m_s == pytest.approx(c.speed_m_s, rel=1e-9)
+        assert e.frequency_hz == pytest.approx(c.frequency_hz, rel=1e-9)

@@ -290,8 +290,16 @@ def exact_crossings(gear: Gear, *, vmin: float = 0.0, vmax: float = 200.0,
         if not (lo < root <= hi):
             continue
         # omega^2 at the root to ``digits`` digits: exact arithmetic at a rational within
-        # 10**-(digits + 10) of it (omega^2 is a rational function of the coefficients)
-        near = root.eval_rational(n=digits + 10) if isinstance(root, sp.CRootOf) else root
+        # 10**-(digits + 10) of it (omega^2 is a rational function of the coefficients).
+        # real_roots gives a Rational, a CRootOf, or a multiple of a CRootOf of the rescaled
+        # polynomial (a Mul: it was taken as it is, omega^2 was then no number and the
+        # crossing was refused as 0/0 on ordinary gears)
+        if root.is_Rational:
+            near = root
+        elif isinstance(root, sp.CRootOf):
+            near = root.eval_rational(n=digits + 10)
+        else:
+            near = sp.Rational(sp.N(root, digits + 20))
         w = rh.omega_squared.xreplace({s: c.eval(near) for s, c in zip(rh.a, coeffs,
                                                                         strict=True)})
         if not w.is_Rational:
