@@ -9,15 +9,10 @@ import subprocess
 import sys
 
 import pytest
+from clirun import cli
 
 from shimmylab import critical_speeds, load_source
 from shimmylab.cli import run
-
-
-def cli(capsys, *args):
-    code = run(list(args))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_critical_json(capsys):

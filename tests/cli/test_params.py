@@ -6,16 +6,10 @@ import re
 import tomllib
 
 import pytest
+from clirun import cli
 
 from shimmylab import load_source
-from shimmylab.cli import run
 from shimmylab.models import MODELS, preset_names
-
-
-def cli(capsys, *args):
-    code = run(list(args))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def _presets_of(name: str) -> list[str]:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import base64
 import contextlib
-import io
 import threading
 import time
 import tracemalloc
@@ -12,9 +11,9 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
+from clirun import run_captured as cli
 
 import shimmylab as sl
-from shimmylab.cli import run
 from shimmylab.errors import InputError
 from shimmylab.explorer import check_host
 from shimmylab.explorer.jobs import LatestWins
@@ -32,13 +31,6 @@ from shimmylab.explorer.state import (
 from shimmylab.models import load_source, preset_names
 from shimmylab.plots.stability import vgf_curves, vgf_speeds
 from shimmylab.studies.oneparam import study_axes
-
-
-def cli(*args: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = run(list(args))
-    return code, out.getvalue(), err.getvalue()
 
 
 @pytest.fixture(scope="module")

@@ -10,9 +10,7 @@ ones wins. Skipped, with the reason, without Chromium, its driver or Selenium.
 
 from __future__ import annotations
 
-import contextlib
 import html
-import io
 import json
 import os
 import re
@@ -22,22 +20,15 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import Explorer
+from clirun import run_captured as cli
+from explorer_harness import Explorer
 
-from shimmylab.cli import run
 from shimmylab.models import load_source
 
 pytestmark = pytest.mark.browser
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "figures"
 #: where the explorer's measured answer times are written for docs/report.md
 TIMES = os.environ.get("SHIMMYLAB_EXPLORER_TIMES")
-
-
-def cli(*args: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = run(list(args))
-    return code, out.getvalue(), err.getvalue()
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import Explorer, wait_port_closed
+from explorer_harness import Explorer, wait_port_closed
 
 
 def _listening(port: int) -> list[str]:

@@ -14,10 +14,10 @@ import math
 
 import numpy as np
 import pytest
+from clirun import cli
 from scipy.optimize import fsolve
 
 from shimmylab import InputError, load_source
-from shimmylab.cli import run
 from shimmylab.linear.stability import critical_speeds, eigenvalues
 from shimmylab.nonlinear import simulation
 from shimmylab.nonlinear.simulation import (
@@ -28,12 +28,6 @@ from shimmylab.nonlinear.simulation import (
     parse_runway,
     simulate,
 )
-
-
-def cli(capsys, *args):
-    code = run(list(args))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 # -------------------------------------------- 1. the linear verdict of a forced run: 3-way

@@ -10,9 +10,9 @@ import csv
 
 import numpy as np
 import pytest
+from clirun import cli
 
 from shimmylab import InputError
-from shimmylab.cli import run
 from shimmylab.linear.stability import eigenvalues
 from shimmylab.nonlinear.simulation import (
     CYCLE_MIN_OSCILLATION,
@@ -22,12 +22,6 @@ from shimmylab.nonlinear.simulation import (
     parse_runway,
     simulate,
 )
-
-
-def cli(capsys, *args):
-    code = run(list(args))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 # ------------------------------------------------ 1. a gear that stops is not a limit cycle

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import re
 import shlex
@@ -14,20 +12,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from clirun import run_captured as cli
 
 import shimmylab as sl
-from shimmylab.cli import run
 from shimmylab.models import load_source, preset_names
 from shimmylab.report import command, describe_gear, gear_toml, source_arguments
 
 SPEC = Path(__file__).resolve().parents[2] / "docs" / "uncertainty-table1.toml"
-
-
-def cli(*args: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = run(list(args))
-    return code, out.getvalue(), err.getvalue()
 
 
 def cli_json(*args: str) -> dict:
