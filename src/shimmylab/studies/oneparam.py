@@ -393,6 +393,10 @@ class Extreme:
         (its neighbours lack a crossing, or no refinement was asked for).
     step : float
         The grid step at the point (larger of the two sides; axis unit).
+    bound : bool
+        True: a grid neighbour has no critical speed (unresolved, no crossing up to vmax,
+        or unstable at vmin without one), so the true extreme may lie beyond it: the
+        value is a bound, "at least" for a maximum, "at most" for a minimum.
     """
 
     kind: str
@@ -400,6 +404,7 @@ class Extreme:
     at: float
     refined: bool
     step: float
+    bound: bool = False
 
     def text(self, name: str, unit: str) -> str:
         """The extreme in words; a grid-limited one says so, with its grid step.
@@ -412,10 +417,16 @@ class Extreme:
             Its unit (none shown for a dimensionless one).
         """
         where = _with_unit(f"{self.at:.4g}", unit)
+        step = _with_unit(f"{self.step:.2g}", unit)
+        if self.bound:
+            least = "at least" if self.kind == "maximum" else "at most"
+            return (f"{self.kind} {least} {self.critical_speed_m_s:.1f} m/s at the grid point "
+                    f"{name} = {where} (next to a grid point without a critical speed; "
+                    f"grid step {step})")
         if self.refined:
             return f"{self.kind} {self.critical_speed_m_s:.1f} m/s at {name} = {where}"
         return (f"{self.kind} {self.critical_speed_m_s:.1f} m/s at the grid point {name} = "
-                f"{where} (grid step {_with_unit(f'{self.step:.2g}', unit)})")
+                f"{where} (grid step {step})")
 
 
 def refine_extreme(f: Callable[[float], float], lo: float, hi: float, x0: float, y0: float, *,
@@ -475,7 +486,8 @@ def curve_extremes(x: np.ndarray, y: np.ndarray,
     refine : callable, optional
         Axis value -> critical speed [m/s]: an extreme whose grid neighbours both
         have a crossing is refined between them (:func:`refine_extreme`).
-        Without it (or without the neighbours) the extreme is the grid point's.
+        Without it (or without the neighbours) the extreme is the grid point's; one
+        next to a grid point without a critical speed is a bound (``Extreme.bound``).
     above, below : ndarray of bool, optional
         The points whose critical speed is above vmax (stable at vmin, no crossing)
         and at or below vmin (unstable at vmin, no crossing); default none.
@@ -499,8 +511,13 @@ def curve_extremes(x: np.ndarray, y: np.ndarray,
         if refine is not None and np.isfinite(y[k - 1]) and np.isfinite(y[k + 1]):
             at, v, refined = refine_extreme(refine, float(x[k - 1]), float(x[k + 1]), at, v,
                                             largest=kind == "maximum")
-        out.append(Extreme(kind, v, at, refined, step))
+        out.append(Extreme(kind, v, at, refined, step, bound=_next_to_gap(y, k)))
     return out
+
+
+def _next_to_gap(y: np.ndarray, k: int) -> bool:
+    """Whether a grid neighbour of point ``k`` has no critical speed (NaN)."""
+    return any(0 <= i < len(y) and not np.isfinite(y[i]) for i in (k - 1, k + 1))
 
 
 def _stretches(x: np.ndarray, mask: np.ndarray, unit: str, name: str,
@@ -527,7 +544,9 @@ def _stretches(x: np.ndarray, mask: np.ndarray, unit: str, name: str,
             texts.append("the whole range")
         else:
             (va, oka), (vb, okb) = end(a - 1, x[a]), end(b, x[b])
-            if not oka and not okb:
+            if not oka and not okb and a == b:  # one grid point
+                texts.append(_with_unit(f"{name} = {va}", unit) + " (grid)")
+            elif not oka and not okb:
                 texts.append(_with_unit(f"{name} = {va} to {vb}", unit) + " (grid)")
             else:
                 texts.append(_with_unit(f"{name} = {va}{'' if oka else ' (grid)'} to "
@@ -607,12 +626,17 @@ def curve_effect(x: np.ndarray, y: np.ndarray, unit: str, name: str, *,
 
 
 def coverage(x: np.ndarray, y: np.ndarray, vmax: float, unit: str, name: str, *,
-             edges: Sequence[Edge] | None = None) -> str:
+             edges: Sequence[Edge] | None = None, stable: np.ndarray | None = None,
+             vmin: float | None = None) -> str:
     """Where along the axis there is no crossing up to ``vmax``, in words ("" if none).
 
-    The ends of each stretch are located between their grid points where
-    ``edges`` has them (:func:`no_crossing_edges`); an end that is a grid point
-    says so: ``Csh >= 130 N m s/rad (grid)``.
+    Only a point stable at vmin without a destabilizing crossing up to vmax is safe
+    there (``no crossing up to 200 m/s for ...``); one unstable at vmin without one is
+    said as such (``unstable at 0.5 m/s, no onset up to 100 m/s for ...``), one the
+    engine could not resolve as ``unresolved for ...``. The ends of each stretch are
+    located between their grid points where ``edges`` has them
+    (:func:`no_crossing_edges`); an end that is a grid point says so:
+    ``Csh >= 130 N m s/rad (grid)``.
 
     Parameters
     ----------
@@ -624,14 +648,29 @@ def coverage(x: np.ndarray, y: np.ndarray, vmax: float, unit: str, name: str, *,
         The axis unit and name, for the text (a dimensionless unit is not written).
     edges : sequence of Edge, optional
         The located ends (refined ones are used; default: none, every end a grid point).
+    stable : ndarray, optional
+        ``stable_at_vmin`` at the points (1 stable, 0 not, NaN unresolved); default
+        all stable.
+    vmin : float, optional
+        Bottom of the speed range [m/s], for the text of the points unstable there.
     """
-    none = ~np.isfinite(np.asarray(y, dtype=float))
-    if not none.any():
-        return ""
-    if none.all():
-        return f"no crossing up to {vmax:g} m/s anywhere in the range"
-    return f"no crossing up to {vmax:g} m/s for " + " and ".join(
-        _stretches(np.asarray(x), none, unit, name, edges))
+    x, y = np.asarray(x), np.asarray(y, dtype=float)
+    stable = np.ones(y.shape) if stable is None else np.asarray(stable, dtype=float)
+    none = ~np.isfinite(y)
+    low = f"{vmin:g} m/s" if vmin is not None else "vmin"
+    texts = []
+    for mask, what, everywhere in (
+            (none & (stable == 1), f"no crossing up to {vmax:g} m/s", "anywhere in the range"),
+            (none & (stable == 0), f"unstable at {low}, no onset up to {vmax:g} m/s",
+             "everywhere in the range"),
+            (none & ~np.isfinite(stable), "unresolved", "everywhere in the range")):
+        if not mask.any():
+            continue
+        if mask.all():
+            texts.append(f"{what} {everywhere}")
+        else:
+            texts.append(f"{what} for " + " and ".join(_stretches(x, mask, unit, name, edges)))
+    return "; ".join(texts)
 
 
 def _axis_batch(gear: Gear, axis: StudyAxis, *, vmin: float,
@@ -1165,12 +1204,15 @@ class StudyRow(Result):
         interior extreme refined between its grid neighbours (:func:`curve_extremes`).
         NaN where the extreme is outside the speed range: the maximum where some
         point has no crossing up to vmax (``max_above_vmax``), the minimum where
-        some point is unstable at vmin without one (``min_below_vmin``).
+        some point is unstable at vmin without one (``min_below_vmin``). Next to a
+        grid point without a critical speed the value is a bound (``max_at_least``,
+        ``min_at_most``).
     critical_speed_min_at, critical_speed_max_at : float
         Where they are (axis unit; refined as the values; NaN with them).
     no_crossing : str
-        Where there is no crossing up to vmax (:func:`coverage`; "" if everywhere),
-        each end located between its grid points (``(grid)``: a grid point).
+        Where there is no crossing up to vmax, stable at vmin (safe), and where the gear
+        is unstable at vmin without one (:func:`coverage`; "" if neither), each end
+        located between its grid points (``(grid)``: a grid point).
     note : str
         How the other parameters follow the axis.
     max_above_vmax : bool
@@ -1184,6 +1226,10 @@ class StudyRow(Result):
     mode_changes : str
         Where the critical mode changes along the axis, located between the grid
         points (:func:`mode_switches`, :meth:`ModeSwitch.text`; "" if nowhere).
+    max_at_least, min_at_most : bool
+        The maximum (minimum) is at a grid point next to one without a critical speed
+        (unresolved, or censored): the true one may lie in between, so the value is a
+        bound, ">= value" (``<= value``), not the extreme (:attr:`Extreme.bound`).
     """
 
     parameter: str
@@ -1207,6 +1253,8 @@ class StudyRow(Result):
     min_below_vmin: bool = False
     nominal_above_vmax: bool = False
     mode_changes: str = ""
+    max_at_least: bool = False
+    min_at_most: bool = False
 
 
 def summary_table(gear: Gear, axes: Sequence[StudyAxis], studies: Sequence[xr.Dataset], *,
@@ -1250,16 +1298,18 @@ def summary_table(gear: Gear, axes: Sequence[StudyAxis], studies: Sequence[xr.Da
         extremes = {e.kind: e for e in curve_extremes(
             x, crit, axis_critical_speed(gear, axis, vmin=vmin, vmax=vmax), above=above,
             below=below)}
-        ends = {}
+        # (value, where, a bound: next to a grid point without a critical speed)
+        ends: dict[str, tuple[float, float, bool]] = {}
         for kind, pick, censored in (("maximum", np.nanargmax, above.any()),
                                      ("minimum", np.nanargmin, below.any())):
             if kind in extremes:
-                ends[kind] = (extremes[kind].critical_speed_m_s, extremes[kind].at)
+                e = extremes[kind]
+                ends[kind] = (e.critical_speed_m_s, e.at, e.bound)
             elif some and not censored:
                 k = int(pick(crit))
-                ends[kind] = (float(crit[k]), float(x[k]))
+                ends[kind] = (float(crit[k]), float(x[k]), _next_to_gap(crit, k))
             else:
-                ends[kind] = (float("nan"), float("nan"))
+                ends[kind] = (float("nan"), float("nan"), False)
         nominal = _axis_batch(gear, axis, vmin=vmin, vmax=vmax)(axis.nominal)[1]
         rows.append(StudyRow(
             parameter=axis.name, label=axis.label, unit=axis.unit, nominal=axis.nominal,
@@ -1271,13 +1321,15 @@ def summary_table(gear: Gear, axes: Sequence[StudyAxis], studies: Sequence[xr.Da
                                 edges=edges),
             range_start=axis.start, range_stop=axis.stop,
             critical_speed_min_m_s=ends["minimum"][0], critical_speed_max_m_s=ends["maximum"][0],
-            no_crossing=coverage(x, crit, vmax, axis.unit, axis.name, edges=edges),
+            no_crossing=coverage(x, crit, vmax, axis.unit, axis.name, edges=edges,
+                                 stable=stable, vmin=vmin),
             note=axis.note,
             critical_speed_min_at=ends["minimum"][1], critical_speed_max_at=ends["maximum"][1],
             max_above_vmax=bool(above.any()), min_below_vmin=bool(below.any()),
             nominal_above_vmax=bool(nominal.resolved[0] and nominal.stable_at_vmin[0]
                                     and not np.isfinite(nominal.critical_speed[0])),
-            mode_changes="; ".join(w.text(axis.name, axis.unit) for w in switches)))
+            mode_changes="; ".join(w.text(axis.name, axis.unit) for w in switches),
+            max_at_least=ends["maximum"][2], min_at_most=ends["minimum"][2]))
     return rows
 
 
@@ -1312,7 +1364,7 @@ class StudySummary(Result):
               "critical_speed_max_m_s": "m/s", "no_crossing": "", "note": "",
               "critical_speed_min_at": f"{PER_ROW}unit", "critical_speed_max_at": f"{PER_ROW}unit",
               "max_above_vmax": "", "min_below_vmin": "", "nominal_above_vmax": "",
-              "mode_changes": ""}
+              "mode_changes": "", "max_at_least": "", "min_at_most": ""}
 
     def to_pandas(self) -> Any:
         """One row per axis, as a :class:`pandas.DataFrame`.
@@ -1345,7 +1397,9 @@ class StudySummary(Result):
     def speed_range_text(self, row: StudyRow) -> str:
         """A row's critical speeds over the range, as the table shows them [m/s]:
         ``151.6 to > 200`` where some point has no crossing up to vmax (censored above),
-        ``<= 0.5 to ...`` where some point is unstable at vmin without one.
+        ``<= 0.5 to ...`` where some point is unstable at vmin without one; ``>= 19.0``
+        (``<= 7.8``) where the maximum (minimum) is a bound next to a grid point
+        without a critical speed.
 
         Parameters
         ----------
@@ -1353,8 +1407,10 @@ class StudySummary(Result):
             One of :attr:`rows`.
         """
         vmin, vmax = self.speed_range_m_s
-        low = f"<= {vmin:g}" if row.min_below_vmin else _number(row.critical_speed_min_m_s, ".1f")
-        high = f"> {vmax:g}" if row.max_above_vmax else _number(row.critical_speed_max_m_s, ".1f")
+        low = f"<= {vmin:g}" if row.min_below_vmin else \
+            ("<= " if row.min_at_most else "") + _number(row.critical_speed_min_m_s, ".1f")
+        high = f"> {vmax:g}" if row.max_above_vmax else \
+            (">= " if row.max_at_least else "") + _number(row.critical_speed_max_m_s, ".1f")
         return f"{low} to {high}"
 
     def to_markdown(self) -> str:
@@ -1367,7 +1423,9 @@ class StudySummary(Result):
                  "nominal point (implicit-function theorem at the crossing); effect = what "
                  f"the critical speed does over the whole range (> {vmax:g}: no crossing up "
                  f"to {vmax:g} m/s); extremes and the ends of the stretches without a "
-                 "crossing are located between the grid points ((grid): a grid point).", "",
+                 "crossing are located between the grid points ((grid): a grid point; "
+                 ">= or <= a value: a bound next to a grid point without a critical speed).",
+                 "",
                  "| parameter | nominal | unit | Vcr [m/s] | dVcr/dp | elasticity | effect "
                  "| Vcr over range [m/s] | range | no crossing |",
                  "|---|---|---|---|---|---|---|---|---|---|"]
