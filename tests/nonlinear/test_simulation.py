@@ -209,8 +209,8 @@ def test_start_from_x0_and_impulse_names_both(table1):
 def test_start_just_inside_the_limits_runs(table1):
     """Just inside the limits a run starts: 1.5 rad decays at 100 m/s (stable there), and
     999 m runs away (the lateral rate passes 1e3 m/s) but only after t = 0."""
-    # (0.4 s: over 0.2 s, less than three periods of its 11.5 Hz mode, it is too_short)
-    r = simulate(table1, speed=100.0, t_end=0.4, x0={"theta": 1.5})
+    # (0.6 s: over 0.2 s, less than five periods of its 11.5 Hz mode, it is too_short)
+    r = simulate(table1, speed=100.0, t_end=0.6, x0={"theta": 1.5})
     assert r.t.size > 1 and r.summary.diverged_at_s is None
     assert eigenvalues(table1, 100.0).verdict == "stable" and r.summary.status == "decaying"
     r = simulate(table1, speed=100.0, t_end=0.2, x0={"y": 999.0})

@@ -109,7 +109,7 @@ def test_creep_under_a_long_oscillation_is_listed_after_it():
     assert s.modes[1].growth_rate_1_s == pytest.approx(-1.0, rel=1e-6)
 
 
-@pytest.mark.parametrize("speed, t_end", [(148.0, 0.5), (155.0, 0.3)])
+@pytest.mark.parametrize("speed, t_end", [(148.0, 0.5), (155.0, 0.45)])
 def test_short_run_status_is_the_slowest_eigenvalue_sign(table1, speed, t_end):
     """Two periods of beating modes: the slope of their peaks had the wrong sign (148 m/s:
     growing, 155 m/s: decaying); the modal fit's slowest mode has the eigenvalue's, and the

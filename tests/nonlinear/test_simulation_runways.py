@@ -144,7 +144,7 @@ def test_budget_is_far_above_what_a_normal_runway_needs(table1, monkeypatch):
 
     monkeypatch.setattr(scipy.integrate, "solve_ivp", counting)
     fastest = _budget(table1, 100.0) / RUNWAY_WORK_PER_PERIOD
-    for wavelength, t_end in ((5.0, 2.0), (100.0 / (10 * fastest), 0.3)):
+    for wavelength, t_end in ((5.0, 2.0), (100.0 / (10 * fastest), 0.6)):
         counted.clear()
         r = simulate(table1, speed=100.0, t_end=t_end, runway=Runway("sine", 0.005, wavelength))
         assert r.summary.status == "forced"

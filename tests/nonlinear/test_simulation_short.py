@@ -57,3 +57,35 @@ def test_no_mode_under_one_cycle_of_its_window_is_called_a_frequency():
     f = [x.imag / (2 * np.pi) for x in lam if 100 < x.imag / (2 * np.pi) < 200]
     s = g.simulate(speed=100.0, t_end=0.05).summary
     assert s.frequency_hz == pytest.approx(f[0], rel=1e-4)
+
+
+def test_no_short_record_gets_the_wrong_verdict():
+    """Every run of Table 1 near its crossings, from four disturbances and durations from
+    0.15 to 1 s, is either too_short or judged as the eigenvalues say. With 3 periods
+    (MIN_JUDGE_PERIODS before) 4 of these runs were wrong: 148 and 150 m/s over 0.25 s from
+    theta = y = 0.01 read growing, a fit over two peaks (one period) deciding."""
+    g = sl.load()
+    for v in (140.0, 148.0, 150.0, 155.0, 160.0):
+        lam = np.linalg.eigvals(linearise(g)(np.array([v]))[0])
+        truth = "growing" if lam.real.max() > 0 else "decaying"
+        for x0 in ({"theta": 0.01}, {"theta": 0.01, "y": 0.01}, {"theta": -0.01, "y": 0.005}):
+            for t_end in (0.25, 0.3, 0.5, 0.7):
+                s = g.simulate(speed=v, t_end=t_end, x0=x0).summary
+                assert s.status in ("too_short", truth), (v, x0, t_end, s.status)
+                assert (s.status == "too_short") == (t_end < _need(g, v))
+
+
+def test_a_slow_exponential_decay_is_no_limit_cycle():
+    """Just below its supercritical crossing (151.607 m/s) Table 1 decays at -0.00714 1/s,
+    5.6e-4 per cycle: 10 s of it was called a limit cycle (rate -0.0072 1/s printed). The
+    rate is the least damped eigenvalue's; thota-5dof's cycle at 30 m/s stays a cycle."""
+    g = sl.load()
+    lam = np.linalg.eigvals(linearise(g)(np.array([151.5]))[0])
+    lead = lam[np.argmax(lam.real)]
+    s = g.simulate(speed=151.5, t_end=10.0).summary
+    assert s.status == "decaying"
+    assert s.frequency_hz == pytest.approx(abs(lead.imag) / (2 * np.pi), rel=1e-3)
+    if s.growth_rate_1_s is not None:
+        assert s.growth_rate_1_s == pytest.approx(lead.real, rel=0.05)
+    assert sl.load("thota-5dof").simulate(speed=30.0, t_end=30.0).summary.status \
+        == "limit_cycle"

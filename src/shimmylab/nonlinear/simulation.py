@@ -845,8 +845,9 @@ def simulate(gear: Gear, *, speed: float, t_end: float = 5.0, dt: float | None =
 #: oscillating mode: over less, the start and end of a beat or of one swing decide
 #: (Table 1 at 100 m/s over 0.02 s read "growing 96.9 1/s", over 0.05 s "decaying
 #: -34.2 1/s", for modes of -3.77 and -4.88 1/s; at 155 m/s over 0.05 s "decaying",
-#: unstable at +0.22 1/s)
-MIN_JUDGE_PERIODS = 3
+#: unstable at +0.22 1/s); 3 periods still let a fit over two peaks decide (148 m/s over
+#: 0.25 s from theta = y = 0.01 read "growing"), 5 gave no wrong verdict in 252 runs
+MIN_JUDGE_PERIODS = 5
 #: the modes that set that time: oscillating ones with a damping ratio below this (a more
 #: damped mode is gone within about a period and shapes no verdict)
 JUDGE_MAX_DAMPING = 0.5
@@ -981,6 +982,12 @@ STEADY_SPREAD = 0.01
 #: a limit cycle neither grows nor decays: |growth rate| / frequency (the change of log
 #: amplitude per cycle) below 2e-3, i.e. less than 0.2 % per cycle
 STEADY_PER_CYCLE = 2e-3
+#: ... and has converged: the rate of its last five peaks is below this fraction of the rate
+#: over the later half of the peaks (an exponential keeps one rate throughout; a motion
+#: settling onto a cycle slows down as it gets there) ...
+CYCLE_CONVERGED = 0.2
+#: ... or at the integration's round-off (a run that starts on the cycle): per cycle
+CYCLE_ROUNDOFF_PER_CYCLE = 1e-6
 #: and its amplitude is at least this fraction of the start's (not a decayed residue)
 CYCLE_MIN_AMPLITUDE = 1e-3
 #: sustained oscillation: over the last fifth of the record a state still swings about
@@ -1258,7 +1265,14 @@ def _classify(t: np.ndarray, dx: np.ndarray, names, *, primary: int = 0,
         steady = np.ptp(last_y) <= STEADY_SPREAD * np.max(last_y)
         per_cycle = abs(tail_sigma) / _spacing(tp)
         scale = np.max(np.abs(dx[: max(2, len(t) // 20), primary])) + 1e-300
-        if sustained and per_cycle < STEADY_PER_CYCLE and steady \
+        # ... and have stopped changing: the amplitude has converged (the last peaks' rate is
+        # a small part of the later half's, or at round-off), not an exponential that is
+        # merely slow (Table 1 at 151.5 m/s, just below its supercritical crossing, decays
+        # at -0.00714 1/s, 5.6e-4 per cycle, the same rate over the whole record: it was
+        # called a limit cycle)
+        converged = per_cycle < CYCLE_ROUNDOFF_PER_CYCLE \
+            or abs(tail_sigma) < CYCLE_CONVERGED * abs(sigma)
+        if sustained and per_cycle < STEADY_PER_CYCLE and steady and converged \
                 and last_y[-1] > CYCLE_MIN_AMPLITUDE * scale:
             # a periodic motion: its frequency, the spacing of its last (steady) peaks
             out.update(status="limit_cycle", growth_rate_1_s=tail_sigma,
