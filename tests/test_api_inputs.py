@@ -8,6 +8,8 @@ argument's name. Real numpy scalars are numbers like any other.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -194,3 +196,27 @@ def test_the_cli_design_check_is_the_librarys(capsys, argv, kwargs, flag):
     out, err = capsys.readouterr()
     assert out == ""
     assert err == f"error: {flag}{library[library.index(':'):]}\n"
+
+
+@pytest.mark.parametrize("value", [np.array(200.0), "xarray", "decimal"])
+def test_a_single_value_in_any_numeric_form_is_a_number(gear, value):
+    """One value picked out of a result's dataset is a 0-d array or DataArray: refused as
+    'must be a finite number (got array(200.))' by the number rule when it was written."""
+    import decimal
+
+    import xarray as xr
+
+    value = {"xarray": xr.DataArray(200.0), "decimal": decimal.Decimal("200")}.get(
+        value, value) if isinstance(value, str) else value
+    ref = gear.critical(vmax=200.0)
+    assert gear.critical(vmax=value).critical_speed_m_s == ref.critical_speed_m_s
+    np.testing.assert_array_equal(gear.modes(value).eigenvalues, gear.modes(200.0).eigenvalues)
+
+
+@pytest.mark.parametrize("value", ["100", True, [100.0]])
+@pytest.mark.parametrize("method", ["uncertainty", "reliability"])
+def test_the_required_speed_of_uncertainty_runs_is_a_number(gear, method, value):
+    """uncertainty(speed="100") ran as 100 m/s and speed=True as 1 m/s."""
+    spec = Path(__file__).resolve().parents[1] / "docs" / "uncertainty-table1.toml"
+    with pytest.raises(InputError, match=r"^speed: must be a finite number"):
+        getattr(gear, method)(str(spec), speed=value, samples=64)

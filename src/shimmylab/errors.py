@@ -7,6 +7,7 @@ command line turns it into ``error: <message>`` on stderr and exit status 2.
 
 from __future__ import annotations
 
+import decimal
 import difflib
 import math
 import numbers
@@ -30,11 +31,25 @@ def suggest(name: str, known: Iterable[str]) -> str:
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
+def _zero_d_kind(value: object) -> str | None:
+    """The dtype kind of a 0-d array-like (a numpy 0-d array, a 0-d xarray DataArray: one
+    value picked out of a result's dataset), else None."""
+    dtype = getattr(value, "dtype", None)
+    if dtype is None or getattr(value, "ndim", None) != 0:
+        return None
+    return getattr(dtype, "kind", None)
+
+
 def is_real_number(value: object) -> bool:
-    """Whether ``value`` is a real number: :class:`numbers.Real` (int, float, numpy's integer
-    and floating scalars), not a bool (``numpy.bool_`` is no :class:`numbers.Real` either).
+    """Whether ``value`` is a real number: :class:`numbers.Real` (int, float, Fraction,
+    numpy's integer and floating scalars), a :class:`decimal.Decimal`, or a 0-d array of
+    integers or floats (``numpy.array(100.0)``, a 0-d xarray DataArray); not a bool
+    (``numpy.bool_`` is no :class:`numbers.Real` either, nor a boolean array).
     Finite or not: :func:`check_number` also wants it finite."""
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+    if isinstance(value, bool):
+        return False
+    return isinstance(value, numbers.Real | decimal.Decimal) or _zero_d_kind(value) in ("i", "u",
+                                                                                    "f")
 
 
 _SHOWN = reprlib.Repr()
@@ -60,9 +75,10 @@ def check_number(name: str, value: object, *, integer: bool = False) -> float | 
     """``value`` as a float (an int with ``integer``); :class:`InputError` naming ``name``.
 
     The one rule for a number the library is given: any real number
-    (:class:`numbers.Real`: int, float and the numpy integer and floating
-    scalars), finite; not a bool (``True`` is no speed), a string, a list or an
-    array. Ranges (positive, at least 1, ...) are the caller's to check.
+    (:func:`is_real_number`: int, float, the numpy integer and floating scalars,
+    Fraction, Decimal, a 0-d array of numbers), finite; not a bool (``True`` is
+    no speed), a string, a list or an array of more than one value. Ranges
+    (positive, at least 1, ...) are the caller's to check.
 
     Parameters
     ----------
@@ -86,13 +102,14 @@ def check_number(name: str, value: object, *, integer: bool = False) -> float | 
         ``integer``) not an integer.
     """
     if integer:
-        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        if isinstance(value, bool) or not (isinstance(value, numbers.Integral)
+                                           or _zero_d_kind(value) in ("i", "u")):
             raise InputError(f"{name}: must be an integer (got {_shown(value)})")
-        return int(value)
+        return int(value)  # type: ignore[call-overload]
     v = math.nan
-    if isinstance(value, numbers.Real) and is_real_number(value):
+    if is_real_number(value):
         try:
-            v = float(value)
+            v = float(value)  # type: ignore[arg-type]
         except OverflowError:  # an int beyond 1.8e308
             v = math.inf
     if not math.isfinite(v):

@@ -68,7 +68,7 @@ def test_a_probability_from_few_failures_is_called_rough_with_what_to_run(run):
     assert f"fewer than {ROUGH_FAILURES} failures" in note
     assert f"coefficient of variation about {100 * cov:.0f} %" in note
     assert "importance sampling" in note and "--form" in note
-    need = int(note.split("--samples ")[1].split()[0])
+    need = int(note.split("--samples ")[1].split()[0].rstrip(","))
     assert need & (need - 1) == 0 and need > 128  # a power of 2, for Sobol' points
     assert need * p >= ROUGH_FAILURES > need * p / 2  # the smallest for 10 at this estimate
     assert run.case("tolerances").probability_note() == note[2:]

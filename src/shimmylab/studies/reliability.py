@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from shimmylab.errors import InputError
+from shimmylab.errors import InputError, check_number
 from shimmylab.linear.eigen import crossing_eigenvalue, eigen_derivative, eigen_sensitivity
 from shimmylab.linear.stability import critical_speeds_batch
 from shimmylab.models import Gear, PolyMatrix
@@ -771,7 +771,8 @@ def reliability(gear: Gear, spec: UncertaintySpec, *, required_speed: float | No
     ReliabilityResult
     """
     response = gear_response(gear, vmin=vmin, vmax=vmax)
-    req = spec.required_speed if required_speed is None else float(required_speed)
+    req = spec.required_speed if required_speed is None else check_number("required_speed",
+                                                                         required_speed)
     if not math.isfinite(req):
         raise InputError("required_speed: give the required speed [m/s] (or required_speed "
                          "in the spec)")

@@ -82,7 +82,7 @@ import xarray as xr
 from scipy import stats
 
 from shimmylab._io import base_attrs
-from shimmylab.errors import InputError, suggest
+from shimmylab.errors import InputError, check_number, suggest
 from shimmylab.linear.stability import UnresolvedError, critical_speeds_batch, speed_range
 from shimmylab.models import Gear
 from shimmylab.models.registry import model_ref, resolve_model
@@ -1262,8 +1262,8 @@ class CaseSummary(Result):
                     "better one: ")
             need = max(2 * n, 1 << max(0, math.ceil(math.log2(ROUGH_FAILURES
                                                               / self.probability))))
-            more = (f"more samples (--samples {need} gives about {ROUGH_FAILURES} failures "
-                    "if P is near this estimate)")
+            more = (f"more samples ({need} samples, samples={need} or --samples {need}, give "
+                    f"about {ROUGH_FAILURES} failures if P is near this estimate)")
         return (f"{head}importance sampling about the design point (shimmylab uncertainty "
                 f"--form; library: studies.reliability.reliability), or {more}.")
 
@@ -1510,7 +1510,8 @@ def monte_carlo(gear: Gear | None, spec: UncertaintySpec, *, samples: int = 4096
             raise InputError("gear: give a gear or a response")
         response = gear_response(gear, vmin=vmin, vmax=vmax)
     lo_v, hi_v = float(response.vmin), float(response.vmax)
-    req = spec.required_speed if required_speed is None else float(required_speed)
+    req = spec.required_speed if required_speed is None else check_number("required_speed",
+                                                                         required_speed)
     if math.isfinite(req) and math.isfinite(hi_v) and req > hi_v:
         raise InputError(f"required_speed: {req:g} m/s is above vmax = {hi_v:g} m/s, where "
                          "samples are censored; raise vmax")
