@@ -13,7 +13,7 @@ from matplotlib.transforms import ScaledTranslation
 from shimmylab.linear.stability import critical_speeds
 from shimmylab.plots.common import axis_label, panels, parameter_meaning, wrap_title
 from shimmylab.plots.stability import vgf_figure
-from shimmylab.studies.oneparam import located, mode_switches
+from shimmylab.studies.oneparam import located, mode_switches, true_runs
 
 __all__ = ["study_figure", "map_figure", "sweep_figure", "map_result_figure", "limit_figure",
            "margin_figure", "hopf_curves_figure", "draw_criticality", "growth_norm",
@@ -76,15 +76,9 @@ def label_modes(a: Any, c: Any) -> None:
             start = k
 
 
-def _runs(flag: np.ndarray) -> list[tuple[int, int]]:
-    """``(start, stop)`` of every run of consecutive True entries (``flag[start:stop]``)."""
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], np.asarray(flag, int), [0]])))
-    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
-
-
 def _pieces(x: np.ndarray, y: np.ndarray, flag: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     """The runs of consecutive points where ``flag`` holds (two points or more)."""
-    return [(x[a:b], y[a:b]) for a, b in _runs(flag) if b - a > 1]
+    return [(x[a:b], y[a:b]) for a, b in true_runs(flag) if b - a > 1]
 
 
 def _no_onset_label(lo: float, hi: float) -> str:
@@ -379,7 +373,7 @@ def study_figure(ds: Any, axis: Any, *, ax: Any = None) -> Figure:
                               (none & ~stable0, "tab:red", _no_onset_label(lo, hi))):
         # every run of such points, as a band reaching the top of the range, from its
         # located ends (the middle of the cell where not located)
-        for n, (first, stop) in enumerate(_runs(mask)):
+        for n, (first, stop) in enumerate(true_runs(mask)):
             last = stop - 1
             left = x[first] if first == 0 else at_edge.get(first - 1,
                                                            0.5 * (x[first - 1] + x[first]))

@@ -532,7 +532,7 @@ def _stretches(x: np.ndarray, mask: np.ndarray, unit: str, name: str,
         return (f"{e.at:.4g}", True) if e is not None else (f"{grid:.4g}", False)
 
     texts = []
-    for a, stop in _mask_runs(mask):
+    for a, stop in true_runs(mask):
         b = stop - 1
         if b == last and a > 0:
             v, ok = end(a - 1, x[a])
@@ -554,8 +554,19 @@ def _stretches(x: np.ndarray, mask: np.ndarray, unit: str, name: str,
     return texts
 
 
-def _mask_runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """``(start, stop)`` of every run of True in ``mask`` (``mask[start:stop]``)."""
+def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """``(start, stop)`` of every run of consecutive True entries in ``mask``.
+
+    Parameters
+    ----------
+    mask : ndarray of bool
+        One flag per grid point.
+
+    Returns
+    -------
+    list of tuple of int
+        ``mask[start:stop]`` is each run, in order.
+    """
     flag = np.asarray(mask, dtype=int)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], flag, [0]])))
     return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
@@ -611,7 +622,7 @@ def curve_effect(x: np.ndarray, y: np.ndarray, unit: str, name: str, *,
     elif np.all(dy <= scale):
         shape = "falls"
     if high:
-        runs = _mask_runs(np.asarray(above))
+        runs = true_runs(np.asarray(above))
         # monotone towards the stretch above vmax: the curve leaves the range there
         if (shape == "rises" and all(b == len(y) for _a, b in runs)) or \
                 (shape == "falls" and all(a == 0 for a, _b in runs)):
