@@ -348,3 +348,17 @@ def test_study_figure_of_a_dataset_without_located_points():
     mid = 0.5 * (0.5125 + 0.525)  # between the grid points
     assert speed.get_xdata()[gap] == pytest.approx(mid)
     assert [ln.get_xdata()[0] for ln in dashed] == pytest.approx([mid])
+
+
+def test_study_figure_labels_its_axis_as_every_figure_does():
+    """The one-parameter study figure wrote 'Torsional inertia [kg m^2]' (no symbol) where
+    the maps write 'torsional inertia Iz [kg m^2]' (plots.common.axis_label)."""
+    import shimmylab as sl
+    from shimmylab.plots.studies import study_figure
+    from shimmylab.studies.oneparam import one_parameter, study_axes
+
+    gear = sl.load("thota-5dof")
+    axis = next(a for a in study_axes(gear) if a.name == "Iz")
+    axis = type(axis)(axis.name, axis.label, axis.unit, axis.nominal, axis.start, axis.stop, 3)
+    fig = study_figure(one_parameter(gear, axis, vmin=0.5, vmax=20.0), axis)
+    assert fig.axes[-1].get_xlabel() == "torsional inertia Iz [kg m^2]"

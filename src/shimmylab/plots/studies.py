@@ -394,7 +394,7 @@ def study_figure(ds: Any, axis: Any, *, ax: Any = None) -> Figure:
     ax2.set_xlim(min(axis.start, axis.stop), max(axis.start, axis.stop))
     ax1.set_ylabel("critical shimmy speed [m/s]")
     ax2.set_ylabel("frequency at onset [Hz]")
-    ax2.set_xlabel(f"{axis.label} [{axis.unit}]")
+    ax2.set_xlabel(axis_label(axis.name, axis.unit, axis.label))
     ax1.set_title(wrap_title(f"{ds.attrs['source']}: critical speed against {axis.label}, "
                              f"speeds searched {lo:g}-{hi:g} m/s", 70), fontsize=9)
     ax1.legend(fontsize=7)
