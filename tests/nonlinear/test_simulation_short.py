@@ -89,3 +89,18 @@ def test_a_slow_exponential_decay_is_no_limit_cycle():
         assert s.growth_rate_1_s == pytest.approx(lead.real, rel=0.05)
     assert sl.load("thota-5dof").simulate(speed=30.0, t_end=30.0).summary.status \
         == "limit_cycle"
+
+
+def test_a_forced_response_has_the_frequency_of_its_steady_part():
+    """A 0.1 Hz forcing at 100 m/s read 'forced, frequency 11.49 Hz': the 11.49 Hz mode
+    (-4.88 1/s, numpy) is dead after about a second; the steady part holds no peaks, so no
+    frequency. A 12 Hz forcing at 60 m/s responds at 12 Hz."""
+    g = sl.load()
+    lam = np.linalg.eigvals(linearise(g)(np.array([100.0]))[0])
+    assert np.any(np.isclose(np.abs(lam.imag) / (2 * np.pi), 11.487, rtol=1e-3))
+    s = g.simulate(speed=100.0, t_end=5.0, runway="sine:0.01:1000").summary
+    assert s.status == "forced" and s.forced.forcing_frequency_hz == pytest.approx(0.1)
+    assert s.frequency_hz is None and s.forced.response_frequency_hz is None
+    s = g.simulate(speed=60.0, t_end=3.0, runway="sine:0.005:5").summary
+    assert s.forced.response_frequency_hz == pytest.approx(12.0, rel=1e-5)
+    assert s.frequency_hz == s.forced.response_frequency_hz

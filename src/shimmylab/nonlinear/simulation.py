@@ -185,8 +185,10 @@ class ForcedResponse(Result):
     forcing_frequency_hz : float
         ``V / wavelength`` [Hz]: the frequency at which the runway forces the gear.
     response_frequency_hz : float or None
-        Frequency of the steady response [Hz]: the forced record's
-        :attr:`ResponseSummary.frequency_hz`.
+        Frequency of the steady response [Hz]: the spacing of the shimmy state's
+        peaks over the second half of the forced record (None where it holds fewer
+        than three regular peaks); a forced record's :attr:`ResponseSummary.frequency_hz`
+        is this one.
     amplitude : dict of str -> float
         Steady forced amplitude of each state over the last fifth of the record
         (SI units of the state).
@@ -898,14 +900,34 @@ def _forced(gear: Gear, result: SimulationResult, runway: Runway, *, dt: float, 
                     x0={n: float(v) for n, v in zip(names, end, strict=True)}, rtol=rtol,
                     atol=atol, progress=told if progress is not None else None).summary
     assert free is not None
+    steady = _steady_frequency(result.t, result.x[:, primary_state(gear)])
     forced = ForcedResponse(
         forcing_frequency_hz=result.speed_m_s / runway.length,
-        response_frequency_hz=s.frequency_hz, amplitude=dict(s.amplitude),
+        response_frequency_hz=steady, amplitude=dict(s.amplitude),
         free_motion=free.status, free_growth_rate_1_s=free.growth_rate_1_s,
         linear_verdict=eigenvalues(gear, result.speed_m_s).verdict)
     # a free motion that dies out (to the equilibrium or at rest) is not self-excited
     status = "forced" if free.status in ("decaying", "at_rest", "no_motion") else free.status
-    return replace(s, status=status, forced=forced)
+    # a forced record's frequency is its steady response's, not the start's transient
+    return replace(s, status=status, forced=forced,
+                   frequency_hz=steady if status == "forced" else s.frequency_hz)
+
+
+def _steady_frequency(t: np.ndarray, x: np.ndarray) -> float | None:
+    """Frequency of the steady part of a forced record [Hz]: the spacing of the peaks of
+    ``x`` over the record's second half, about its mean there; None where that half holds
+    fewer than three peaks or they are irregular (spacings more than 5 % apart). The
+    modal fit over the whole record gives the transient's mode instead (a 0.1 Hz forcing
+    at 100 m/s read 11.49 Hz, a mode dead after about 1 s)."""
+    half = t >= t[0] + 0.5 * (t[-1] - t[0])
+    tail = x[half] - np.mean(x[half])
+    tp, _ = _peaks(t[half], tail)
+    if tp.size < 3:
+        return None
+    gaps = np.diff(tp)
+    if gaps.max() > 1.05 * gaps.min():
+        return None
+    return float((tp.size - 1) / (tp[-1] - tp[0]))
 
 
 def _peaks(t: np.ndarray, s: np.ndarray):
