@@ -252,7 +252,9 @@ def params_check(file: Annotated[str, typer.Argument(
     precision is checked up to the speeds you will run: give the --vmin/--vmax
     you will give critical (default: the model's speed range; A(V) grows with
     the speed, so a gear that passes over the default range can be refused up
-    to a wider --vmax).
+    to a wider --vmax). It checks the file, not the stability engine's
+    conditioning: critical can still refuse a valid gear as unresolvable
+    (thota-5dof's template up to --vmax 1e10 passes here).
     """
     from pathlib import Path
 
