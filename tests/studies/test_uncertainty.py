@@ -486,3 +486,17 @@ def test_a_sensitivity_too_large_offers_no_option_it_does_not_take(method, sampl
     with pytest.raises(InputError, match=r"^samples: [\d,]+ points") as exc:
         method(spec, FunctionResponse(ishigami), samples=samples)
     assert "allow_large" not in str(exc.value) and "--allow-large" not in str(exc.value)
+
+
+def test_quantiles_are_order_statistics_estimable_on_both_sides(gear):
+    """16 samples: the 5 % quantile was 'too few samples' but the 95 % printed (the sample
+    maximum); the frequency median was the mean of two samples' frequencies (13.02 and
+    23.25 Hz gave 18.14 Hz, no mode's). Both follow the speed's rule now."""
+    mc = gear.uncertainty(str(EXAMPLE), samples=16, speed=100.0)
+    case = mc.cases[0]
+    assert case.quantile_status["q5"] == case.quantile_status["q95"] == "too few samples"
+    assert case.quantile_status["q50"] != "too few samples"
+    f = mc.dataset.critical_frequency.sel(case=case.case).values
+    f = f[np.isfinite(f)]
+    assert case.frequency_quantiles["q50"] in set(f.tolist())
+    assert case.frequency_quantiles["q50"] == np.sort(f)[int(np.ceil(0.5 * f.size)) - 1]

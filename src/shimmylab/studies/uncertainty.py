@@ -1185,9 +1185,10 @@ class CaseSummary(Result):
     quantiles : dict of str -> float
         Quantiles of the critical speed [m/s] (``"q05"`` ...), NaN where the
         quantile is censored (above ``vmax``) or not estimable (fewer than
-        ``1/q`` samples): :attr:`quantile_status` says which.
+        ``1/q`` samples, ``1/(1 - q)`` for an upper one): :attr:`quantile_status` says which.
     frequency_quantiles : dict of str -> float
-        Quantiles of the critical frequency [Hz] over the samples with a crossing.
+        Quantiles of the critical frequency [Hz] over the samples with a crossing (order
+        statistics: each is one sample's frequency).
     quantile_status : dict of str -> str
         Per quantile of :attr:`quantiles`: ``"estimated"``, ``"above vmax"``
         (censored: more than ``1 - q`` of the samples have no crossing up to
@@ -1584,17 +1585,23 @@ def _summary(ds: xr.Dataset, name: str, req: float, confidence: float, interval:
     srt = np.sort(np.where(cens, np.inf, y))
     quant, status = {}, {}
     for q in QUANTILES:
-        v = float(srt[min(int(math.ceil(q * n)) - 1, n - 1)]) if q * n >= 1 else math.nan
+        # an order statistic, estimable where at least one sample lies beyond it on either
+        # side (16 samples: neither the 5 % nor the 95 % quantile, which was the maximum)
+        few = min(q, 1 - q) * n < 1
+        v = math.nan if few else float(srt[min(int(math.ceil(q * n)) - 1, n - 1)])
         key = f"q{q * 100:g}".replace(".", "_")
         quant[key] = v if math.isfinite(v) else math.nan
-        status[key] = ("too few samples" if q * n < 1 else
+        status[key] = ("too few samples" if few else
                        "estimated" if math.isfinite(v) else "above vmax")
     fq = {}
     if "critical_frequency" in ds:
         f = ds["critical_frequency"].sel(case=name).values
         f = f[np.isfinite(f)]
         for q in (0.05, 0.5, 0.95):
-            fq[f"q{q * 100:g}"] = float(np.quantile(f, q)) if f.size else math.nan
+            # an order statistic as for the speed: a sample's frequency, never the mean of two
+            # modes' (2 samples at 13.02 and 23.25 Hz had a median of 18.14 Hz, no mode's)
+            fq[f"q{q * 100:g}"] = float(np.quantile(f, q, method="inverted_cdf")) \
+                if f.size else math.nan
     return CaseSummary(case=name, samples=n, censored=int(cens.sum()),
                        unstable_at_vmin=int(ds["unstable_at_vmin"].sel(case=name).values.sum()),
                        required_speed_m_s=req, failures=k, probability=p, probability_low=plo,
