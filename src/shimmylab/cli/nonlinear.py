@@ -126,11 +126,13 @@ def _status_line(title: str, speed: float, s: Any, units: dict[str, str]) -> str
         # the oscillation died out within the record: lengthening adds no peaks
         line += (f", growth rate not estimated (the oscillation has decayed below what its "
                  f"peaks resolve by t = {s.oscillation_end_s:.3g} s: the fitted peaks span "
-                 f"{s.fit_periods} periods, fewer than {MIN_FIT_PERIODS}, and a longer run "
+                 f"{s.fit_periods} period{'s' if s.fit_periods != 1 else ''}, fewer than "
+                 f"{MIN_FIT_PERIODS}, and a longer run "
                  "adds none)")
     elif s.status in ("decaying", "growing") and s.fit_periods is not None \
             and s.fit_periods < MIN_FIT_PERIODS:
-        line += (f", growth rate not estimated (the fitted peaks span {s.fit_periods} periods, "
+        line += (f", growth rate not estimated (the fitted peaks span {s.fit_periods} "
+                 f"period{'s' if s.fit_periods != 1 else ''}, "
                  f"fewer than {MIN_FIT_PERIODS}; lengthen --t-end)")
     elif s.status in ("decaying", "growing") and s.fit_residual is not None and not s.modes:
         if s.fit_residual ** 2 >= MODE_MIN_SHARE:
