@@ -160,14 +160,8 @@ def _check_declarations(model: Any) -> None:
         seen.add(state)
     _check_coordinates(model, tuple(names))
     _check_options(model, params)
-    damping = getattr(model, "damping_parameters", ())
-    if not isinstance(damping, tuple | list) or not all(isinstance(d, str) for d in damping):
-        raise InputError(f"{label}: 'damping_parameters' must be a tuple of parameter names"
-                         f" (got {damping!r})")
-    for d in damping:
-        if d not in params.names():
-            raise InputError(f"{label}: damping_parameters names '{d}', which is not a"
-                             f" parameter{suggest(d, params.names())}")
+    _check_parameter_names(label, "damping_parameters",
+                           getattr(model, "damping_parameters", ()), params)
     _check_rule_writes(model, params)
     lo_hi = getattr(model, "speed_range", (0.0, 200.0))
     try:
@@ -199,14 +193,23 @@ def _check_rule_writes(model: Any, params: type[ParameterSet]) -> None:
         raise InputError(f"{label}: 'rule_writes' must map rule names to tuples of parameter"
                          f" names (got {writes!r})")
     for rule, names in writes.items():
-        if (not isinstance(rule, str) or not rule or not isinstance(names, tuple | list)
-                or not all(isinstance(n, str) for n in names)):
-            raise InputError(f"{label}: rule_writes[{rule!r}] must be a tuple of parameter"
-                             f" names (got {names!r})")
-        for n in names:
-            if n not in params.names():
-                raise InputError(f"{label}: rule_writes[{rule!r}] names '{n}', which is not a"
-                                 f" parameter{suggest(n, params.names())}")
+        what = f"rule_writes[{rule!r}]"
+        if not isinstance(rule, str) or not rule:
+            raise InputError(f"{label}: {what} must be a tuple of parameter names"
+                             f" (got {names!r})")
+        _check_parameter_names(label, what, names, params)
+
+
+def _check_parameter_names(label: str, what: str, names: Any,
+                           params: type[ParameterSet]) -> None:
+    """``names`` (the model's attribute ``what``) is a tuple of its parameters' names."""
+    if not isinstance(names, tuple | list) or not all(isinstance(n, str) for n in names):
+        shown = f"'{what}'" if what.isidentifier() else what
+        raise InputError(f"{label}: {shown} must be a tuple of parameter names (got {names!r})")
+    for n in names:
+        if n not in params.names():
+            raise InputError(f"{label}: {what} names '{n}', which is not a"
+                             f" parameter{suggest(n, params.names())}")
 
 
 def _check_options(model: Any, params: type[ParameterSet]) -> None:

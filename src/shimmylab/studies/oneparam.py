@@ -717,13 +717,8 @@ def axis_critical_speed(gear: Gear, axis: StudyAxis, *, vmin: float,
     vmin, vmax : float
         Speed range [m/s].
     """
-    batch = _axis_batch(gear, axis, vmin=vmin, vmax=vmax)
-
-    def critical(p: float) -> float:
-        found = batch(p)[1]
-        return float(found.critical_speed[0]) if found.resolved[0] else float("nan")
-
-    return critical
+    pair = _critical_pair(gear, axis, vmin=vmin, vmax=vmax)
+    return lambda p: pair(p)[0]
 
 
 def _critical_pair(gear: Gear, axis: StudyAxis, *, vmin: float,
