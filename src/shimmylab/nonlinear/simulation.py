@@ -152,12 +152,22 @@ def parse_runway(text: str) -> Runway:
     if len(parts) != 3 or parts[0] not in ("sine", "bump"):
         raise InputError(f"runway {text}: expected sine:AMPLITUDE:WAVELENGTH or "
                          "bump:AMPLITUDE:LENGTH (m)")
-    field = "WAVELENGTH" if parts[0] == "sine" else "LENGTH"  # the field as the user wrote it
-    amp = parse_number(parts[1], what="runway AMPLITUDE")
-    length = parse_number(parts[2], what=f"runway {field}")
-    if length <= 0:
-        raise InputError(f"runway {field}: must be positive (got {length})")
-    return Runway(parts[0], amp, length)
+    field = _length_field(parts[0])  # the field as the user wrote it
+    return _positive_length(Runway(parts[0], parse_number(parts[1], what="runway AMPLITUDE"),
+                                   parse_number(parts[2], what=f"runway {field}")))
+
+
+def _length_field(kind: str) -> str:
+    """The name of a runway's length as its spec writes it: WAVELENGTH (sine) or LENGTH."""
+    return "WAVELENGTH" if kind == "sine" else "LENGTH"
+
+
+def _positive_length(runway: Runway) -> Runway:
+    """``runway``, or an InputError naming its WAVELENGTH or LENGTH if that is not positive."""
+    if runway.length <= 0:
+        raise InputError(f"runway {_length_field(runway.kind)}: must be positive "
+                         f"(got {runway.length})")
+    return runway
 
 
 def primary_state(gear: Gear) -> int:
@@ -455,12 +465,9 @@ def _check_runway_input(runway: Any) -> RunwayInput | None:
     if isinstance(runway, Runway):
         if runway.kind not in ("sine", "bump"):
             raise InputError(f"runway: kind must be 'sine' or 'bump' (got {runway.kind!r})")
-        kind = "WAVELENGTH" if runway.kind == "sine" else "LENGTH"
-        amplitude = check_number("runway AMPLITUDE", runway.amplitude)
-        length = check_number(f"runway {kind}", runway.length)
-        if length <= 0:
-            raise InputError(f"runway {kind}: must be positive (got {length})")
-        return Runway(runway.kind, amplitude, length)
+        return _positive_length(Runway(
+            runway.kind, check_number("runway AMPLITUDE", runway.amplitude),
+            check_number(f"runway {_length_field(runway.kind)}", runway.length)))
     if not callable(getattr(runway, "velocity", None)):
         raise InputError("runway: must be a Runway, a spec sine:AMPLITUDE:WAVELENGTH or "
                          "bump:AMPLITUDE:LENGTH (m), or an object with velocity(t, speed) "
@@ -514,7 +521,7 @@ def _check_runway(runway: Runway, field_: Any, start: np.ndarray, speed: float,
     """Refuse a runway the integrator cannot follow: too short, or too steep."""
     if runway.amplitude == 0 or speed == 0:
         return
-    kind = "WAVELENGTH" if runway.kind == "sine" else "LENGTH"
+    kind = _length_field(runway.kind)
     passing = runway.length / speed  # time to pass one wavelength, or the bump [s]
     step = MIN_STEP * t_final
     if passing < RUNWAY_MIN_STEPS * step:
@@ -561,7 +568,7 @@ def _too_fast(runway: RunwayInput, speed: float, fastest: float, stop: _TooMuchW
             f"per period of the model's fastest mode ({fastest:.3g} Hz at {speed:g} m/s; "
             "RUNWAY_WORK_PER_PERIOD)")
     if isinstance(runway, Runway):
-        kind = "WAVELENGTH" if runway.kind == "sine" else "LENGTH"
+        kind = _length_field(runway.kind)
         what = (f"forcing at {speed / runway.length:.3g} Hz" if runway.kind == "sine" else
                 f"the bump passes under the tire in {runway.length / speed:.3g} s")
         return (f"runway {kind}: the runway is faster than the integrator can follow in "
@@ -927,7 +934,7 @@ def _steady_frequency(t: np.ndarray, x: np.ndarray) -> float | None:
     gaps = np.diff(tp)
     if gaps.max() > 1.05 * gaps.min():
         return None
-    return float((tp.size - 1) / (tp[-1] - tp[0]))
+    return _spacing(tp)
 
 
 def _peaks(t: np.ndarray, s: np.ndarray):

@@ -1516,8 +1516,6 @@ def monte_carlo(gear: Gear | None, spec: UncertaintySpec, *, samples: int = 4096
     if math.isfinite(req) and math.isfinite(hi_v) and req > hi_v:
         raise InputError(f"required_speed: {req:g} m/s is above vmax = {hi_v:g} m/s, where "
                          "samples are censored; raise vmax")
-    if required_speed is not None and not math.isfinite(req):
-        raise InputError(f"required_speed: must be a finite number (got {required_speed})")
     if math.isfinite(req) and math.isfinite(lo_v) and req <= lo_v:
         raise InputError(f"required_speed: {req:g} m/s must be above vmin = {lo_v:g} m/s")
     cases = parse_cases(spec, scenarios)
