@@ -737,8 +737,7 @@ def uncertainty(gear: _GearData, spec: str | UncertaintySpec, *, samples: int = 
     """
     spec = _spec(gear, spec)
     from shimmylab.studies.uncertainty import monte_carlo
-    if speed is not None:
-        speed = check_number("speed", speed)
+    speed = _speed(speed)
 
     with executor(scheduler=scheduler, workers=workers) as runner:
         res = monte_carlo(gear, spec, samples=samples, required_speed=speed,
@@ -817,8 +816,7 @@ def reliability(gear: _GearData, spec: str | UncertaintySpec, *, speed: float | 
     """
     spec = _spec(gear, spec)
     from shimmylab.studies.reliability import reliability as _reliability
-    if speed is not None:
-        speed = check_number("speed", speed)
+    speed = _speed(speed)
 
     with executor(scheduler=scheduler, workers=workers) as runner:
         return _reliability(gear, spec, required_speed=speed, scenarios=scenarios,
