@@ -362,3 +362,35 @@ def test_study_figure_labels_its_axis_as_every_figure_does():
     axis = type(axis)(axis.name, axis.label, axis.unit, axis.nominal, axis.start, axis.stop, 3)
     fig = study_figure(one_parameter(gear, axis, vmin=0.5, vmax=20.0), axis)
     assert fig.axes[-1].get_xlabel() == "torsional inertia Iz [kg m^2]"
+
+
+def test_study_figure_marks_a_critical_speed_between_two_points_without_one():
+    """thota-5dof, Iz on 5 points: Iz = 50 has a critical speed (9.51 m/s), its neighbour
+    70.7 none (unstable at 0.5 m/s); no line reaches it, and it was not drawn at all."""
+    import dataclasses
+
+    import shimmylab as sl
+    from shimmylab.plots.studies import study_figure
+    from shimmylab.studies.oneparam import one_parameter, study_axes
+
+    gear = sl.load("thota-5dof")
+    axis = next(a for a in study_axes(gear) if a.name == "Iz")
+    axis = dataclasses.replace(axis, count=5)  # the study's own 5 points (geometric)
+    ds = one_parameter(gear, axis, vmin=0.5, vmax=100.0)
+    x, vcr = ds.Iz.values, ds.critical_speed.values
+    assert np.isfinite(vcr[0]) and not np.isfinite(vcr[1])
+    # the engine's value there, by the single-gear route
+    alone = gear.replace(Iz=float(x[0])).critical(vmin=0.5, vmax=100.0).critical_speed_m_s
+    assert vcr[0] == pytest.approx(alone, rel=1e-9)
+
+    def visible(line) -> bool:
+        """The point is in ``line`` and drawn: as a marker, or joined to a finite neighbour
+        (a lone point of a plain line between NaNs is not drawn)."""
+        px, py = np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
+        for i in np.flatnonzero((px == x[0]) & np.isclose(py, vcr[0])):
+            near = [py[j] for j in (i - 1, i + 1) if 0 <= j < len(py)]
+            if line.get_marker() not in ("None", "", None) or np.isfinite(near).any():
+                return True
+        return False
+
+    assert any(visible(line) for line in study_figure(ds, axis).axes[0].lines)

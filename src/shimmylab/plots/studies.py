@@ -350,6 +350,11 @@ def study_figure(ds: Any, axis: Any, *, ax: Any = None) -> Figure:
     xs, vs, fx, fs = _study_curves(x, vcr, freq, edges, switches)
     ax1.plot(xs, vs, "-", color="tab:blue", label="critical speed")
     ax2.plot(fx, fs, "-", color="tab:orange")
+    # a grid point with a critical speed between two without: no line reaches it, so a
+    # marker (thota-5dof's Iz = 50 kg m^2, 9.51 m/s, was not drawn at all)
+    alone = [a for a, b in true_runs(np.isfinite(vcr)) if b - a == 1]
+    ax1.plot(x[alone], vcr[alone], "o", ms=3.5, color="tab:blue")
+    ax2.plot(x[alone], freq[alone], "o", ms=3.5, color="tab:orange")
     for n, w in enumerate(switches):
         for a in (ax1, ax2):
             a.axvline(w.at, color="0.5", lw=0.8, ls="--",
