@@ -9,10 +9,15 @@ Measured in the same run:
   the largest real part; also a stronger baseline that evaluates the whole
   grid in one batched eigvals call;
 * the exact engine (bialternate pencil), one configuration at a time;
-* the exact engine on a batch of configurations at once.
+* the exact engine on a batch of configurations at once, by the bialternate
+  route (``critical_speeds_batch``'s default) and by the Routh route
+  (``model_crossings``, the engine of tables, sweeps, maps and uncertainty:
+  the characteristic polynomial elementwise over the batch, checked against
+  eigenvalues of A(V); building the linearisations and polynomials is timed
+  with it).
 Accuracy: every batch result is compared with the roots of the Hurwitz
-determinant polynomial H_4(V) (the "hurwitz" route) and, for a sample, with
-exact rational arithmetic (SymPy).
+determinant polynomial H_4(V) (the "hurwitz" route), the two batch routes with
+each other and, for a sample, with exact rational arithmetic (SymPy).
 
 Times are wall clock and CPU (``time.process_time``; the machine may be shared,
 so CPU is the steadier figure), the best of ``--repeat`` runs of each;
@@ -34,7 +39,7 @@ from scipy.optimize import brentq
 
 from shimmylab import load_source
 from shimmylab.linear.analytic import exact_crossings
-from shimmylab.linear.stability import critical_speeds_batch
+from shimmylab.linear.stability import critical_speeds_batch, model_crossings
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from gearsets import random_values  # noqa: E402
@@ -143,6 +148,27 @@ def stages(poly) -> tuple[dict[str, float], dict[str, list[float]]]:
     return spent, solves
 
 
+def _same_crossings(a, b) -> tuple[bool, float, float]:
+    """Whether two batch results have the same crossings (kind, direction, count after),
+    and the largest relative differences of their speeds and frequencies."""
+    w = max(a.speed.shape[1], b.speed.shape[1])
+
+    def pad(x, fill):
+        return np.pad(x, ((0, 0), (0, w - x.shape[1])), constant_values=fill)
+
+    sa, sb = pad(a.speed, np.nan), pad(b.speed, np.nan)
+    found = np.isfinite(sa)
+    same = (np.array_equal(found, np.isfinite(sb))
+            and np.array_equal(a.stable_at_vmin, b.stable_at_vmin)
+            and np.array_equal(pad(a.hopf, False)[found], pad(b.hopf, False)[found])
+            and np.array_equal(pad(a.unstable_after, 0)[found], pad(b.unstable_after, 0)[found]))
+    if not found.any():
+        return same, 0.0, 0.0
+    fa, fb = pad(a.frequency, np.nan)[found], pad(b.frequency, np.nan)[found]
+    return (same, float(np.max(np.abs(sa[found] - sb[found]) / sb[found])),
+            float(np.max(np.abs(fa - fb) / np.maximum(fb, 1e-300))))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--batch", type=int, default=10000)
@@ -176,7 +202,7 @@ def main() -> None:
                                             vmax=VMAX).critical_speed[0] for i in range(nb)]
         singles.append(k)
     k_loop, k_grid, k_single = (min(ks, key=lambda k: k.cpu) for ks in (loops, grids, singles))
-    runs, bare = [], []
+    runs, bare, fast = [], [], []
     for _ in range(args.repeat):
         with Clock() as k:
             poly = model.linear_coefficients(values, opts)
@@ -186,6 +212,9 @@ def main() -> None:
             critical_speeds_batch(model.linear_coefficients(values, opts), vmin=0, vmax=VMAX,
                                   check=False)
         bare.append(k)
+        with Clock() as k:  # the studies' engine: linearisations, polynomials, crossings
+            routh = model_crossings(model, values, opts, vmin=0, vmax=VMAX)
+        fast.append(k)
     crit = batch.critical_speed
     split, solves = min((stages(poly) for _ in range(args.repeat)), key=lambda x: x[0]["total"])
     # per configuration [s]: wall and CPU
@@ -196,6 +225,8 @@ def main() -> None:
     c_batch = min(k.cpu for k in runs) / args.batch
     t_bare = min(k.wall for k in bare) / args.batch
     c_bare = min(k.cpu for k in bare) / args.batch
+    t_fast = min(k.wall for k in fast) / args.batch
+    c_fast = min(k.cpu for k in fast) / args.batch
 
     charpoly = model.charpoly_speed_coefficients(values, opts)
     ref = critical_speeds_batch(poly, vmin=0, vmax=VMAX, method="hurwitz", charpoly=charpoly,
@@ -203,16 +234,18 @@ def main() -> None:
     both = np.isfinite(crit) & np.isfinite(ref.critical_speed)
     same_set = np.array_equal(np.isfinite(crit), np.isfinite(ref.critical_speed))
     rel = np.abs(crit[both] - ref.critical_speed[both]) / ref.critical_speed[both]
+    routes = _same_crossings(batch, routh)
 
     exact_err = []
     for i in range(min(args.exact, args.batch)):
         ex = [c.speed_m_s for c in exact_crossings(gear.with_values(
             **{k: float(v) for k, v in sub(i).items()}), vmin=0, vmax=VMAX)]
-        got = batch.speed[i][np.isfinite(batch.speed[i])]
-        if len(ex) != len(got):
-            exact_err.append(np.inf)
-        elif ex:
-            exact_err.append(float(np.max(np.abs(np.array(ex) - got) / np.array(ex))))
+        for result in (batch, routh):
+            got = result.speed[i][np.isfinite(result.speed[i])]
+            if len(ex) != len(got):
+                exact_err.append(np.inf)
+            elif ex:
+                exact_err.append(float(np.max(np.abs(np.array(ex) - got) / np.array(ex))))
 
     agree = [abs(a - b) / b for a, b in zip(single + base_grid, base + base, strict=True)
              if np.isfinite(b) and np.isfinite(a)]
@@ -222,10 +255,15 @@ def main() -> None:
                         ("baseline, batched grid + bisect", t_grid, c_grid),
                         ("exact engine, one at a time", t_single, c_single),
                         ("exact engine, batch", t_batch, c_batch),
-                        ("exact engine, batch, no post-checks", t_bare, c_bare)):
+                        ("exact engine, batch, no post-checks", t_bare, c_bare),
+                        ("exact engine, batch, Routh route", t_fast, c_fast)):
         print(f"  {label:40} {w * 1e3:10.4f}  {c * 1e3:10.4f}")
+    print(f'speed-up of routh batch over loop   : {t_loop / t_fast:8.0f} x wall, '
+          f"{c_loop / c_fast:.0f} x CPU (target >= 2000)")
+    print(f"  answered by the Routh route       : {int(routh.by_routh.sum())} of {args.batch} "
+          f"(the rest by the bialternate route)")
     print(f"speed-up of batch over grid loop    : {t_loop / t_batch:8.0f} x wall, "
-          f"{c_loop / c_batch:.0f} x CPU (target >= 2000)")
+          f"{c_loop / c_batch:.0f} x CPU")
     print(f"  without the post-checks           : {t_loop / t_bare:8.0f} x wall, "
           f"{c_loop / c_bare:.0f} x CPU")
     print(f"speed-up of batch over batched grid : {t_grid / t_batch:8.0f} x wall, "
@@ -250,7 +288,9 @@ def main() -> None:
     print(f"configurations with a critical speed: {int(np.isfinite(crit).sum())} of {args.batch}")
     print(f"batch vs Hurwitz polynomial roots: same configurations {same_set}, "
           f"max relative difference {rel.max():.2e} (target <= 1e-9)")
-    print(f"batch vs exact rationals ({len(exact_err)} configurations): "
+    print(f"routh batch vs bialternate batch: same crossings {routes[0]}, "
+          f"max relative difference {routes[1]:.2e} (speed), {routes[2]:.2e} (frequency)")
+    print(f"both batches vs exact rationals ({len(exact_err) // 2} configurations): "
           f"max relative difference {max(exact_err, default=0):.2e}")
     print(f"baselines vs exact engine: max relative difference {max(agree, default=0):.2e}")
 

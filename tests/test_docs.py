@@ -340,17 +340,22 @@ def stability_md() -> str:
 
 
 def test_stability_md_constants_are_the_code(stability_md):
-    from shimmylab.linear import stability
+    from shimmylab.linear import routh, stability
     from shimmylab.nonlinear import simulation
     from shimmylab.studies import sweeps
 
     flat = " ".join(stability_md.split())
-    found = dict(re.findall(r"`([A-Z][A-Z_]+) = ([0-9][0-9,.e+-]*)`", flat))
+    matches = re.findall(r"`(_?[A-Z][A-Z_]+) = ([0-9][0-9,.e+-]*)( eps)?`", flat)
+    found = {name: text for name, text, _unit in matches}
     assert set(found) == {"PANEL_RATIO", "GENERAL_BUDGET", "MAX_SPEED", "MAX_ENTRY", "AXIS_RTOL",
-                          "SPEED_RTOL", "MIN_STEP", "MAX_POINTS", "RESULT_BYTES_PER_POINT"}
+                          "SPEED_RTOL", "MIN_STEP", "MAX_POINTS", "RESULT_BYTES_PER_POINT",
+                          "ROUNDING", "SIGN_RTOL", "_CHARPOLY_RTOL", "_NEWTON_RTOL"}
+    eps = {name for name, _text, unit in matches if unit}  # `ROUNDING = 1e3 eps`
     for name, text in found.items():
-        value = next(getattr(m, name) for m in (stability, simulation, sweeps) if hasattr(m, name))
-        assert value == float(text.replace(",", "")), name
+        value = next(getattr(m, name) for m in (stability, simulation, sweeps, routh)
+                     if hasattr(m, name))
+        scale = np.finfo(float).eps if name in eps else 1.0
+        assert value == float(text.replace(",", "")) * scale, name
     low = number(stability_md, r"just above vmin \(at " + NUM + " and " + NUM + " of the way", 2)
     assert tuple(map(float, low)) == stability._LOW_PROBES
     (guard,) = number(stability_md, r"real part a count relies on exceeds `" + NUM + " eps", 1)

@@ -254,7 +254,7 @@ class Gear(_GearData):
         return self.with_values(**values)  # type: ignore[return-value]
 
     def critical(self, *, vmin: float | None = None, vmax: float | None = None,
-                 method: Method = "bialternate", nonlinear: bool = True,
+                 method: Method | None = None, nonlinear: bool = True,
                  **values: Any) -> CriticalSpeedResult | CriticalTable:
         """Every stability-boundary crossing in ``(vmin, vmax]``, exactly.
 
@@ -262,8 +262,10 @@ class Gear(_GearData):
         ----------
         vmin, vmax : float, optional
             Speed range [m/s] (default: the model's range).
-        method : {"bialternate", "hurwitz", "general"}
-            Route to the crossings (the three agree; see docs/stability.md).
+        method : {"bialternate", "hurwitz", "general", "routh"}, optional
+            Route to the crossings (they agree; see docs/stability.md). Default:
+            ``"bialternate"`` for one gear, ``"routh"`` (the fastest, handing what
+            it cannot decide to ``"bialternate"``) for arrays.
         nonlinear : bool
             Classify each Hopf crossing as super- or subcritical (first
             Lyapunov coefficient); single gears only.
@@ -292,9 +294,11 @@ class Gear(_GearData):
         if any(a.ndim > 0 for a in arrays.values()):
             from shimmylab.linear.batch import critical_speeds_table
 
-            return critical_speeds_table(self, arrays, vmin=vmin, vmax=vmax, method=method)
+            return critical_speeds_table(self, arrays, vmin=vmin, vmax=vmax,
+                                         method=method or "routh")
         gear = self.replace(**{k: float(a) for k, a in arrays.items()}) if arrays else self
-        return critical_speeds(gear, vmin=vmin, vmax=vmax, method=method, nonlinear=nonlinear)
+        return critical_speeds(gear, vmin=vmin, vmax=vmax, method=method or "bialternate",
+                               nonlinear=nonlinear)
 
     def modes(self, speed: float) -> EigenResult:
         """Eigenvalues at one speed, one row per mode, least stable first.

@@ -230,7 +230,7 @@ def _scan_bisect(poly, vmin: float, vmax: float, points: int = 4000) -> list[flo
 
 
 @pytest.mark.parametrize(("method", "vmax"), [
-    *((m, v) for m in ("bialternate", "hurwitz") for v in (1e4, 1e10, 1e12, 1e15)),
+    *((m, v) for m in ("bialternate", "hurwitz", "routh") for v in (1e4, 1e10, 1e12, 1e15)),
     ("general", 1e4), ("general", 1e10), ("general", 1e12)])
 def test_wide_speed_ranges_keep_the_answer(table1, method, vmax):
     # class: tolerances and panels relative to vmax; the answer must not depend on it

@@ -197,7 +197,9 @@ def test_sweep_of_strut_diameter_follows_the_rule(table1):
         want = critical_speeds(explicit, vmax=400).critical_speed_m_s
         assert got == pytest.approx(want, rel=1e-10)
     given = sweep(load_source(options={"strut": "given"}), [GridAxis("d", 0.08, 0.12, 3)])
-    assert np.all(given.critical_speed.values == critical_speeds(table1).critical_speed_m_s)
+    # the sweep's route (Routh column) and the single gear's (bialternate pencil) agree
+    assert given.critical_speed.values == pytest.approx(
+        [critical_speeds(table1).critical_speed_m_s] * 3, rel=1e-12)
 
 
 def test_zeta_axis_uses_eqs_8_and_10(table1):

@@ -21,7 +21,7 @@ import xarray as xr
 
 import shimmylab as sl
 from shimmylab import load_source
-from shimmylab.linear.stability import critical_speeds_batch
+from shimmylab.linear.stability import model_crossings
 from shimmylab.studies.maps import stability_map
 from shimmylab.studies.sweeps import CRITICAL_ATTRS, GridAxis, sweep, write_dataset
 
@@ -31,11 +31,10 @@ K1_AXIS = GridAxis("K1", 1.0, 1e300, 31, log=True)
 
 
 def _engine(k1: np.ndarray, **kwargs):
-    """The batch engine on the K1 values directly (K1 moves no other parameter)."""
+    """The sweeps' batch engine on the K1 values directly (K1 moves no other parameter)."""
     assert GEAR.moved({"K1": k1}).keys() == {"K1"}
-    poly = GEAR.model.linear_coefficients({**GEAR.values(), "K1": k1}, GEAR.options)
-    with np.errstate(all="ignore"):
-        return critical_speeds_batch(poly, vmin=VMIN, vmax=VMAX, **kwargs)
+    return model_crossings(GEAR.model, {**GEAR.values(), "K1": k1}, GEAR.options, vmin=VMIN,
+                           vmax=VMAX, **kwargs)
 
 
 @pytest.fixture(scope="module")

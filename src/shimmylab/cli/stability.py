@@ -69,7 +69,8 @@ def critical(source: SourceArg = None, set_: SetOpt = None, tire: TireOpt = None
              option: OptionOpt = None,
              vmin: VminOpt = None, vmax: VmaxOpt = None, json_: JsonOpt = False,
              method: Annotated[str, typer.Option(
-                 "--method", help="bialternate (default), hurwitz or general.")] = "bialternate",
+                 "--method",
+                 help="bialternate (default), hurwitz, general or routh.")] = "bialternate",
              ) -> None:
     """Every stability-boundary crossing in (vmin, vmax], found exactly."""
     from shimmylab.linear.stability import critical_speeds

@@ -16,7 +16,7 @@ import numpy as np
 import xarray as xr
 
 from shimmylab._io import base_attrs
-from shimmylab.linear.stability import CriticalBatch, critical_speeds_batch, speed_range
+from shimmylab.linear.stability import CriticalBatch, model_crossings, speed_range
 from shimmylab.models import Gear
 from shimmylab.models.parameters import batch_arrays
 from shimmylab.results import DatasetResult
@@ -98,7 +98,7 @@ def table_shape(values: Mapping[str, Any], *, where: str = "values"
 
 def critical_speeds_table(gear: Gear, values: Mapping[str, Any], *,
                           vmin: float | None = None, vmax: float | None = None,
-                          method: str = "bialternate") -> CriticalTable:
+                          method: str = "routh") -> CriticalTable:
     """Critical speeds of ``gear`` with parameters replaced by the rows of ``values``.
 
     Parameters
@@ -112,8 +112,10 @@ def critical_speeds_table(gear: Gear, values: Mapping[str, Any], *,
         the dataset is the flat table (``config``, C order).
     vmin, vmax : float, optional
         Speed range [m/s]; unset ends from the model's default range.
-    method : {"bialternate", "hurwitz", "general"}
-        Route to the crossings (as :func:`critical_speeds`).
+    method : {"routh", "bialternate", "hurwitz", "general"}
+        Route to the crossings (as :func:`critical_speeds`); the default
+        ``"routh"`` is the fastest for a table and hands the rows it cannot
+        decide to ``"bialternate"``.
 
     Returns
     -------
@@ -144,11 +146,8 @@ def critical_speeds_table(gear: Gear, values: Mapping[str, Any], *,
     size = next(iter(params.values())).size
     flat = {k: np.broadcast_to(v, (size,)) if v.ndim else np.full(size, float(v))
             for k, v in params.items()}
-    poly = gear.model.linear_coefficients(flat, gear.options)
-    charpoly = (gear.model.charpoly_speed_coefficients(flat, gear.options)
-                if method == "hurwitz" else None)
-    batch = critical_speeds_batch(poly, vmin=vmin, vmax=vmax, method=method,  # type: ignore[arg-type]
-                                  charpoly=charpoly)
+    batch = model_crossings(gear.model, flat, gear.options, vmin=vmin, vmax=vmax,
+                            method=method)  # type: ignore[arg-type]
     dims = "config"
     units = gear.model.Parameters.unit
     data = {

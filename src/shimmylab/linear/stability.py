@@ -19,7 +19,10 @@ method on the crossing eigenvalue, and classified by the sign of
 An independent route, ``method="hurwitz"``, finds the same speeds as the real
 roots of the Hurwitz determinant ``H_{n-1}(V)`` and of ``a_n(V)``, built from
 the model's symbolic characteristic polynomial (Orlando's formula: ``H_{n-1}``
-is proportional to ``prod_{i<j} (lambda_i + lambda_j)``).
+is proportional to ``prod_{i<j} (lambda_i + lambda_j)``). The fastest route for a
+batch, ``method="routh"`` (:mod:`shimmylab.linear.routh`, :func:`model_crossings`),
+works on the same polynomials elementwise over the batch, checks every answer
+against eigenvalues of A(V) and hands what it cannot decide to the bialternate route.
 
 Conventions: speeds in m/s, eigenvalues in 1/s, frequencies in Hz
 (``Im(lambda) / 2 pi``), damping ratio ``-Re(lambda)/|lambda|``. Crossings
@@ -46,7 +49,8 @@ from shimmylab.linear.eigen import (
     modes,
 )
 from shimmylab.linear.hopf import criticality
-from shimmylab.models import Gear, PolyMatrix, load_source
+from shimmylab.linear.routh import clear_count, routh_crossings, unstable_count
+from shimmylab.models import Gear, Model, PolyMatrix, load_source
 from shimmylab.results import Result, unit_frame
 
 __all__ = [
@@ -57,6 +61,7 @@ __all__ = [
     "bialternate",
     "critical_speeds",
     "critical_speeds_batch",
+    "model_crossings",
     "eigenvalues",
     "check_speed_range",
     "speed_range",
@@ -72,7 +77,7 @@ __all__ = [
     "AXIS_RTOL",
 ]
 
-Method = Literal["bialternate", "hurwitz", "general"]
+Method = Literal["bialternate", "hurwitz", "general", "routh"]
 
 #: candidate roots of the pencil are kept when the eigenvalue at that speed has
 #: ``|Re(lambda)| / |lambda|`` below this: loose, since a pencil root is only as accurate
@@ -466,6 +471,9 @@ class CriticalBatch:
     fallback : ndarray of bool, shape (B,)
         The requested route failed its checks and the general route (direct
         eigenvalues) answered instead, and passed them.
+    by_routh : ndarray of bool, shape (B,)
+        ``method="routh"`` only: answered by the characteristic-polynomial route
+        (the others by the bialternate route).
     """
 
     speed: np.ndarray
@@ -479,6 +487,7 @@ class CriticalBatch:
     resolved: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     problem: np.ndarray = field(default_factory=lambda: np.zeros(0, object))
     fallback: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    by_routh: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
 
     @property
     def critical_speed(self) -> np.ndarray:
@@ -1513,19 +1522,24 @@ def critical_speeds_batch(poly: PolyMatrix, *, vmin: float = 0.0, vmax: float = 
         Batch of linearisations ``A(V)``.
     vmin, vmax : float
         Speed range [m/s], ``0 <= vmin < vmax <= MAX_SPEED``.
-    method : {"bialternate", "hurwitz", "general"}
+    method : {"bialternate", "hurwitz", "general", "routh"}
         Route to the crossing speeds (see module docstring). ``"general"``
         uses only evaluations of A(V) (adaptive bracketing of every
         eigenvalue, then Brent refinement to 1e-10 m/s), for models whose
-        linearisation is not polynomial in V; it is slower.
+        linearisation is not polynomial in V; it is slower. ``"routh"``, the
+        fastest for large batches, works on the characteristic polynomial alone
+        (:mod:`shimmylab.linear.routh`), checks every answer against
+        eigenvalues of A(V) (see :func:`_routh_batch`) and hands the
+        configurations it cannot decide to ``"bialternate"``.
     charpoly : ndarray, optional
         Characteristic-polynomial coefficients, needed for ``method="hurwitz"``
-        (:meth:`Model.charpoly_speed_coefficients`).
+        and ``"routh"`` (:meth:`Model.charpoly_speed_coefficients`).
     refine : bool
         Newton-refine each root on the crossing eigenvalue (default). With
         False the candidate speeds are returned as the route found them, which
         lets tests compare the routes independently (the post-checks are then
-        skipped).
+        skipped). The Routh route refines its roots on the polynomial itself;
+        ``refine`` applies to the configurations it hands on.
     check : bool
         Post-check every answer against direct eigenvalue computations (see
         :func:`_verify`); a configuration that fails is solved again by the
@@ -1547,6 +1561,9 @@ def critical_speeds_batch(poly: PolyMatrix, *, vmin: float = 0.0, vmax: float = 
     """
     _check_method(method)
     check_speed_range(vmin, vmax)
+    if method == "routh":
+        return _routh_batch(poly, charpoly, vmin, vmax, refine=refine, check=check,
+                            on_unresolved=on_unresolved)
     batch = poly.batch
     finite = _representable(poly, vmax)
     if not finite.all():  # computed on zeros, reported as unresolved
@@ -1611,6 +1628,256 @@ def critical_speeds_batch(poly: PolyMatrix, *, vmin: float = 0.0, vmax: float = 
                          stable_at_vmin=unstable0 == 0, unstable_after=after,
                          vmin=float(vmin), vmax=float(vmax), resolved=resolved,
                          problem=problem, fallback=fallback)
+
+
+#: ``method="routh"``: an eigenvalue of A(V) is a root of the characteristic polynomial
+#: when ``|p(lambda)|`` is below this fraction of ``sum_k |a_k| |lambda|**(n-k)``
+#: (measured on 3000 random gears of each preset at 0.7-150 m/s: at most 6e-9, Table 2's
+#: stiff modes at 0.7 m/s; below 3e-13 for the others)
+_CHARPOLY_RTOL = 1e-8
+#: ``method="routh"``: a crossing speed is accepted when the eigenvalue of A at it lies
+#: within this fraction of the speed (times ``|d Re/dV|``) of the axis, and its
+#: frequency within this fraction of ``|lambda|`` of the one found
+_ROUTH_SPEED_RTOL = 1e-10
+
+
+def _routh_batch(poly: PolyMatrix, charpoly: np.ndarray | None, vmin: float, vmax: float, *,
+                 refine: bool, check: bool, on_unresolved: str) -> CriticalBatch:
+    """``critical_speeds_batch(method="routh")``: the characteristic-polynomial route.
+
+    :func:`shimmylab.linear.routh.routh_crossings` finds the crossings; Routh counts
+    then give the unstable count just above vmin (the half-way probe) and check the
+    count the crossings imply at the low probes, between crossings and at vmax. With
+    ``check``, eigenvalues of A(V) check each answer by an independent route: at the
+    probe and at every crossing (and at vmax and further speeds until ``D + 1`` speeds
+    are seen, D the polynomial degree in V) every eigenvalue is a root of the
+    polynomial (so the polynomial is A's, :data:`_CHARPOLY_RTOL`); the count at the
+    probe is the direct count, its signs clear of ``_SIGN_GUARD eps ||A||``; at a
+    crossing an eigenvalue lies on the axis (:data:`AXIS_RTOL`, and within
+    :data:`_ROUTH_SPEED_RTOL` of the speed to first order) at the frequency found,
+    and its speed is resolvable (:data:`SPEED_RTOL`, for a condition number up to 1e3).
+    A configuration that fails any of these, or that the route could not decide, is
+    solved by the bialternate route with its own checks.
+    """
+    if charpoly is None:
+        raise ValueError("method='routh' needs the charpoly coefficients")
+    cp = np.asarray(charpoly, dtype=float)
+    batch, n = poly.batch, poly.n
+    if cp.ndim != 3 or cp.shape[:2] != (batch, n + 1):
+        raise ValueError(f"charpoly has shape {cp.shape}; expected ({batch}, {n + 1}, D + 1)")
+    certain = _representable(poly, vmax) & (vmax <= PANEL_RATIO)
+    with np.errstate(all="ignore"):
+        rc = routh_crossings(np.where(certain[:, None, None], cp, np.nan), vmin, vmax)
+    certain &= rc.certain
+    speed, freq, slope, hopf = rc.speed, rc.frequency, rc.slope, rc.hopf
+    width = speed.shape[1]
+    found = np.isfinite(speed)
+    ncross = found.sum(axis=1)
+    first = np.where(ncross > 0, speed[:, 0], vmax) if width else np.full(batch, vmax)
+    probe = vmin + 0.5 * (first - vmin)
+    step = np.where(hopf, 2, 1) * np.where(slope > 0, 1, -1)
+    # a crossing within the bialternate route's end tolerance of vmin or vmax is its to
+    # decide (it drops one that close to vmin): both routes then give one answer
+    tol_v = min(1e-9 * max(1.0, min(vmax, max(PANEL_RATIO, vmin))), 1e-3 * (vmax - vmin))
+    with np.errstate(invalid="ignore"):
+        certain &= ~(found & ((speed <= vmin + 10 * tol_v) | (speed >= vmax - 10 * tol_v))
+                     ).any(axis=1)
+    # Routh counts: the probe, the low probes (an undecided one is skipped: an eigenvalue
+    # may tend to 0 with V), between crossings and at vmax (there no root may lie within
+    # the engine's sign floor of the axis, as for eigenvalues of A: else it is not decided)
+    pts = [probe, *(vmin + f * (first - vmin) for f in _LOW_PROBES)]
+    for k in range(width):
+        nxt = speed[:, k + 1] if k + 1 < width else np.full(batch, np.nan)
+        end = np.where(speed[:, k] < vmax * (1 - 1e-9), vmax, np.nan)
+        pts.append(np.where(found[:, k], np.where(np.isfinite(nxt), 0.5 * (speed[:, k] + nxt),
+                                                  end), np.nan))
+    pts.append(np.where(ncross == 0, vmax, np.nan))
+    at = np.stack(pts)                                                  # (P, B)
+    ok = np.isfinite(at) & certain
+    pr, pb = np.nonzero(ok)
+    count, decided = (np.zeros(at.shape, int), np.zeros(at.shape, bool))
+    if pr.size:
+        ct = np.moveaxis(cp[pb], 0, -1)                                 # (n + 1, D + 1, M)
+        v = at[pr, pb]
+        a, size = ct[:, -1], np.abs(ct[:, -1])
+        for j in range(ct.shape[1] - 2, -1, -1):
+            a, size = a * v + ct[:, j], size * np.abs(v) + np.abs(ct[:, j])
+        count[pr, pb], decided[pr, pb] = unstable_count(a, size)
+        strict = pr > len(_LOW_PROBES)
+        if strict.any():
+            floor = _SIGN_GUARD * np.finfo(float).eps * _norm_bound(poly, pb[strict], v[strict])
+            count[pr[strict], pb[strict]], decided[pr[strict], pb[strict]] = clear_count(
+                a[:, strict], size[:, strict], floor)
+    unstable0 = count[0]
+    after = unstable0[:, None] + np.cumsum(np.where(found, step, 0), axis=1)
+    want = np.concatenate([np.broadcast_to(unstable0, (1 + len(_LOW_PROBES), batch)),
+                           after.T, unstable0[None, :]])
+    low = np.zeros(at.shape, bool)
+    low[1:1 + len(_LOW_PROBES)] = True
+    bad = ok & ((decided & (count != want)) | (~decided & ~low))
+    certain &= ~bad.any(axis=0) & ~(found & ((after < 0) | (after > n))).any(axis=1)
+    if check:
+        passed, direct = _routh_certificate(poly, cp, certain, probe, unstable0, speed, freq,
+                                            slope, hopf, vmin, vmax)
+        certain &= passed
+        freq = np.where(np.isfinite(direct), direct, freq)  # A's eigenvalue: the digits of
+        #                                                     the bialternate route's
+    by_routh = certain.copy()
+    problem = np.full(batch, "", dtype=object)
+    fallback = np.zeros(batch, bool)
+    rest = np.nonzero(~certain)[0]
+    if rest.size:
+        try:
+            other = critical_speeds_batch(poly.take(rest), vmin=vmin, vmax=vmax,
+                                          method="bialternate", refine=refine, check=check,
+                                          on_unresolved=on_unresolved)  # type: ignore[arg-type]
+        except UnresolvedError as exc:  # the rows of the whole batch, as one route's would be
+            raise UnresolvedError(rest[exc.rows], exc.problems, exc.speeds) from None
+        w = max(width, other.speed.shape[1])
+        speed, freq, slope = (_pad(x, w, np.nan) for x in (speed, freq, slope))
+        hopf, after = _pad(hopf, w, False), _pad(after, w, 0)
+        for mine, theirs, fill in ((speed, other.speed, np.nan), (freq, other.frequency, np.nan),
+                                   (slope, other.slope, np.nan), (hopf, other.hopf, False),
+                                   (after, other.unstable_after, 0)):
+            mine[rest] = _pad(theirs, w, fill)
+        unstable0[rest] = np.where(other.stable_at_vmin, 0, 1)
+        problem[rest] = other.problem
+        fallback[rest] = other.fallback
+    resolved = problem == ""  # only the bialternate route's rows can be unresolved
+    w = int(np.max(np.sum(np.isfinite(speed), axis=1), initial=0))
+    return CriticalBatch(speed=speed[:, :w], frequency=freq[:, :w], slope=slope[:, :w],
+                         hopf=hopf[:, :w], stable_at_vmin=unstable0 == 0,
+                         unstable_after=after[:, :w], vmin=float(vmin), vmax=float(vmax),
+                         resolved=resolved, problem=problem, fallback=fallback,
+                         by_routh=by_routh)
+
+
+def _norm_bound(poly: PolyMatrix, rows: np.ndarray, speed: np.ndarray) -> np.ndarray:
+    """An upper bound of the balanced 1-norm of ``A(V)`` (as :func:`_norm_bounds`'s), from
+    the coefficient matrices (``sum_k |V|**k`` of each one's diagonal and off-diagonal
+    magnitudes), without forming ``A(V)``."""
+    diag = np.zeros((rows.size, poly.n))
+    off = np.zeros(rows.size)
+    with np.errstate(all="ignore"):
+        for k, a in poly.coefficients.items():
+            mag = np.abs(a[rows])
+            d = np.diagonal(mag, axis1=-2, axis2=-1)
+            w = np.abs(speed) ** k
+            diag += w[:, None] * d
+            off += w * (mag.sum(axis=(-2, -1)) - d.sum(axis=-1))
+    return (diag.max(axis=1) + off) * (1 + 1e-12)
+
+
+def _routh_certificate(poly: PolyMatrix, cp: np.ndarray, rows_ok: np.ndarray, probe, unstable0,
+                       speed, freq, slope, hopf, vmin: float, vmax: float
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues of A(V) against the Routh route's answer (see :func:`_routh_batch`).
+
+    Returns, per configuration, whether every check passed (False where ``rows_ok`` is),
+    and the frequency [Hz] of A's eigenvalue at each crossing (NaN where not computed).
+    """
+    batch, n = poly.batch, poly.n
+    degree = cp.shape[2] - 1
+    found = np.isfinite(speed) & rows_ok[:, None]
+    # speeds looked at: the probe, every crossing, then vmax and further fractions of
+    # the range until the row has seen degree + 1 speeds (the polynomial is then A's)
+    extra = degree  # the probe is one speed
+    fill = [vmax, *(vmin + f * (vmax - vmin) for f in (0.75, 0.875, 0.9375, 0.96875))]
+    short = np.maximum(extra - found.sum(axis=1), 0)
+    cols = [probe[:, None], speed]
+    for j in range(min(extra, len(fill))):
+        cols.append(np.where(short > j, fill[j], np.nan)[:, None])
+    at = np.concatenate(cols, axis=1)
+    at[~rows_ok] = np.nan
+    kind = np.concatenate([np.zeros((batch, 1), int), np.where(found, 1, -1),
+                           np.full((batch, at.shape[1] - 1 - speed.shape[1]), 2)], axis=1)
+    r, k = np.nonzero(np.isfinite(at))
+    v = at[r, k]
+    ok = rows_ok.copy()
+    direct = np.full(speed.shape, np.nan)
+    if not r.size:
+        return ok, direct
+    a_mat = poly.take(r)(v)
+    e = np.linalg.eigvals(a_mat)                                           # (M, n)
+    # (1) every eigenvalue is a root of the polynomial at that speed
+    ct = np.moveaxis(cp[r], 0, -1)
+    coef = ct[:, -1]
+    for j in range(ct.shape[1] - 2, -1, -1):
+        coef = coef * v + ct[:, j]
+    with np.errstate(all="ignore"):
+        et = np.ascontiguousarray(e.T)  # (n, M): the batch innermost, for speed
+        at_abs = np.abs(et)
+        val, mag = np.zeros(et.shape, complex), np.zeros(et.shape)
+        for i in range(n + 1):
+            val = val * et + coef[i]
+            mag = mag * at_abs + np.abs(coef[i])
+        fail = ~(np.abs(val) <= _CHARPOLY_RTOL * mag).all(axis=0)
+    # (2) the count at the probe, every sign clear of the rounding floor
+    probe_pts = kind[r, k] == 0
+    small = np.abs(e.real).min(axis=1)
+    floor = np.full(r.size, np.inf)
+    if probe_pts.any():
+        floor[probe_pts] = _sign_floor(a_mat[probe_pts], small[probe_pts])
+    got = np.sum(e.real > 0, axis=1)
+    fail |= probe_pts & ((small <= floor) | (got != unstable0[r]))
+    # (3) at a crossing: an eigenvalue on the axis at the frequency found, and a speed
+    # resolvable in double precision
+    cross = kind[r, k] == 1
+    if cross.any():
+        ci = np.nonzero(cross)[0]
+        rr, kk = r[ci], k[ci] - 1
+        omega = 2 * np.pi * freq[rr, kk]
+        ec = e[ci]
+        near = np.argmin(np.abs(ec - 1j * omega[:, None]), axis=1)
+        lam = ec[np.arange(ci.size), near]
+        lower, upper = _norm_bounds(a_mat[ci])
+        with np.errstate(all="ignore"):
+            on_axis = np.abs(lam.real) <= AXIS_RTOL * np.maximum(lower, 1e-300)
+            # the speed to first order from the eigenvalue's distance to the axis: as
+            # accurate as the bialternate route's Newton-refined speeds
+            on_axis &= np.abs(lam.real) <= _ROUTH_SPEED_RTOL * v[ci] * np.abs(slope[rr, kk])
+            same = np.abs(np.abs(lam.imag) - omega) <= _ROUTH_SPEED_RTOL * np.maximum(
+                np.abs(lam), 1e-300)
+            dv = 1e3 * np.finfo(float).eps * upper / np.abs(slope[rr, kk])
+            resolvable = np.isfinite(dv) & (dv <= SPEED_RTOL * v[ci])
+        fail[ci] |= ~(on_axis & same & resolvable & (hopf[rr, kk] == (omega > 0)))
+        direct[rr, kk] = np.where(hopf[rr, kk], np.abs(lam.imag) / (2 * np.pi), 0.0)
+    ok[r[fail]] = False
+    return ok, direct
+
+
+def model_crossings(model: Model, params: Mapping[str, Any], options: Mapping[str, str], *,
+                    vmin: float, vmax: float, method: Method = "routh",
+                    on_unresolved: Literal["raise", "flag"] = "raise") -> CriticalBatch:
+    """Every crossing of a batch of parameter sets of one model (the studies' engine).
+
+    Builds the linearisations (and, for ``method="routh"`` or ``"hurwitz"``, the
+    characteristic polynomials) and calls :func:`critical_speeds_batch`.
+
+    Parameters
+    ----------
+    model : Model
+    params : mapping of str to ndarray
+        Parameter name -> values (SI units), arrays of one length B.
+    options : mapping of str to str
+    vmin, vmax : float
+        Speed range [m/s].
+    method : {"routh", "bialternate", "hurwitz", "general"}
+        Route (default ``"routh"``, the fastest for a batch; it hands what it cannot
+        decide to ``"bialternate"``).
+    on_unresolved : {"raise", "flag"}
+        As :func:`critical_speeds_batch`.
+
+    Returns
+    -------
+    CriticalBatch
+    """
+    with np.errstate(all="ignore"):  # an overflow is the engine's to flag
+        poly = model.linear_coefficients(params, options)
+        charpoly = (model.charpoly_speed_coefficients(params, options)
+                    if method in ("routh", "hurwitz") else None)
+        return critical_speeds_batch(poly, vmin=vmin, vmax=vmax, method=method,
+                                     charpoly=charpoly, on_unresolved=on_unresolved)
 
 
 def _check_method(method: str) -> None:
@@ -1849,8 +2116,8 @@ def critical_speeds(gear: Gear, *, vmin: float | None = None, vmax: float | None
     vmin, vmax : float, optional
         Speed range [m/s]; unset ends come from the model's default range
         (``Model.speed_range``).
-    method : {"bialternate", "hurwitz", "general"}
-        Route to the crossing speeds.
+    method : {"bialternate", "hurwitz", "general", "routh"}
+        Route to the crossing speeds (see :func:`critical_speeds_batch`).
     nonlinear : bool
         Also classify each Hopf crossing (first Lyapunov coefficient).
 
@@ -1876,7 +2143,7 @@ def critical_speeds(gear: Gear, *, vmin: float | None = None, vmax: float | None
     vmin, vmax = speed_range(gear, vmin, vmax)
     poly = linearise(gear)
     charpoly = None
-    if method == "hurwitz":
+    if method in ("hurwitz", "routh"):
         with np.errstate(all="ignore"):
             charpoly = gear.model.charpoly_speed_coefficients(gear.values(), gear.options)
     try:

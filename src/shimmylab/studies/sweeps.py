@@ -57,7 +57,7 @@ from shimmylab._io import (
     write_dataset,
 )
 from shimmylab.errors import InputError, suggest
-from shimmylab.linear.stability import UnresolvedError, critical_speeds_batch, speed_range
+from shimmylab.linear.stability import UnresolvedError, model_crossings, speed_range
 from shimmylab.models import Gear, parse_assignment, parse_number
 from shimmylab.models.registry import model_ref, resolve_model
 
@@ -604,13 +604,10 @@ def critical_task(task: dict) -> dict[str, np.ndarray]:
         ``n_crossings`` int32 (-1: no result); ``unresolved`` (bool).
     """
     model = resolve_model(task["model"])
-    with np.errstate(all="ignore"):  # an overflow is the engine's to flag
-        poly = model.linear_coefficients(task["params"], task["options"])
     flag = task.get("on_unresolved", "raise") == "flag"
     try:
-        with np.errstate(all="ignore"):
-            batch = critical_speeds_batch(poly, vmin=task["vmin"], vmax=task["vmax"],
-                                          on_unresolved="flag" if flag else "raise")
+        batch = model_crossings(model, task["params"], task["options"], vmin=task["vmin"],
+                                vmax=task["vmax"], on_unresolved="flag" if flag else "raise")
     except UnresolvedError as exc:
         raise InputError(f"{_point(task['params'], exc.rows[0])}: {exc.problems[0]} "
                          f"({len(exc.rows)} point(s) of this chunk; narrow the grid)") from None
@@ -861,9 +858,8 @@ def sweep(gear: Gear, axes: Sequence[GridAxis], *, vmin: float | None = None,
         # the engine's own reason, at the first point
         point = gear.moved(grid.points(0, 1))
         params = {**gear.values(), **point}
-        with np.errstate(all="ignore"):
-            one = critical_speeds_batch(gear.model.linear_coefficients(params, gear.options),
-                                        vmin=vmin, vmax=vmax, on_unresolved="flag")
+        one = model_crossings(gear.model, params, gear.options, vmin=vmin, vmax=vmax,
+                              on_unresolved="flag")
         raise InputError(f"{_point(point, 0)}: {one.problem[0]} (none of the {grid.size:,} "
                          f"point(s) of the grid can be resolved: {unresolved_note(ds)}; "
                          "narrow the grid)")

@@ -83,7 +83,7 @@ from scipy import stats
 
 from shimmylab._io import base_attrs
 from shimmylab.errors import InputError, check_number, suggest
-from shimmylab.linear.stability import UnresolvedError, critical_speeds_batch, speed_range
+from shimmylab.linear.stability import UnresolvedError, model_crossings, speed_range
 from shimmylab.models import Gear
 from shimmylab.models.registry import model_ref, resolve_model
 from shimmylab.results import DatasetResult, Result
@@ -936,10 +936,8 @@ class GearResponse:
             raise InputError(_global_index(str(exc), first, what, changed)) from None
         flat = {k: np.broadcast_to(v, (size,)) if v.ndim else np.full(size, float(v))
                 for k, v in params.items()}
-        poly = model.linear_coefficients(flat, self.options)
         try:
-            with np.errstate(all="ignore"):
-                batch = critical_speeds_batch(poly, vmin=self.vmin, vmax=self.vmax)
+            batch = model_crossings(model, flat, self.options, vmin=self.vmin, vmax=self.vmax)
         except UnresolvedError as exc:
             row = int(exc.rows[0])
             raise InputError(f"{what} {first + row} ({_values(changed, row)}): "
