@@ -35,13 +35,13 @@ def charpoly_of(poly: PolyMatrix) -> np.ndarray:
     return out
 
 
-def rotation(alpha: dict[int, float], omega: float) -> PolyMatrix:
+def rotation(alpha: dict[int, float], omega: float, third: float = -3.0) -> PolyMatrix:
     """A(V) = [[alpha(V), -omega], [omega, alpha(V)]] and a damped third state."""
     coeffs = {k: np.array([[[c, 0.0, 0.0], [0.0, c, 0.0], [0.0, 0.0, 0.0]]])
               for k, c in alpha.items()}
     coeffs.setdefault(0, np.zeros((1, 3, 3)))
     coeffs[0] = coeffs[0] + np.array([[[0.0, -omega, 0.0], [omega, 0.0, 0.0],
-                                       [0.0, 0.0, -3.0]]])
+                                       [0.0, 0.0, third]]])
     return PolyMatrix(coeffs)
 
 
@@ -174,13 +174,17 @@ def test_window_between_grid_points_is_found(a, b, by_routh):
     assert list(out.unstable_after[0]) == [2, 0]
 
 
-@pytest.mark.parametrize(("alpha", "vmin", "vmax"), [
-    ({0: -1e4, 1: 200.0, 2: -1.0}, 0.0, 200.0),   # -(V - 100)**2: touches the axis at 100
-    ({0: -100.0, 1: 1.0}, 0.0, 100.0),            # crosses exactly at vmax
-    ({0: -30.0, 1: 1.0}, 30.0, 100.0),            # crosses exactly at vmin
+@pytest.mark.parametrize(("alpha", "third", "vmin", "vmax"), [
+    ({0: -1e4, 1: 200.0, 2: -1.0}, -3.0, 0.0, 200.0),   # -(V - 100)**2: touches the axis
+    ({0: -100.0, 1: 1.0}, -3.0, 0.0, 100.0),            # crosses exactly at vmax
+    ({0: -30.0, 1: 1.0}, -3.0, 30.0, 100.0),            # crosses exactly at vmin
+    # 1e-7 m/s above vmin: within the bialternate route's end tolerance (it drops it)
+    ({0: -(150 + 1e-7), 1: 1.0}, -3.0, 150.0, 152.0),
+    # Re = -4e-7 1/s at vmax, within 1e3 eps ||A|| (6.7e-7): the bialternate route refuses
+    ({0: -104e-7, 1: 1e-7}, -3e6, 0.5, 100.0),
 ])
-def test_undecidable_cases_go_to_the_bialternate_route(alpha, vmin, vmax):
-    poly = rotation(alpha, 2 * np.pi * 5.0)
+def test_undecidable_cases_go_to_the_bialternate_route(alpha, third, vmin, vmax):
+    poly = rotation(alpha, 2 * np.pi * 5.0, third)
     cp = charpoly_of(poly)
     got = critical_speeds_batch(poly, vmin=vmin, vmax=vmax, method="routh", charpoly=cp,
                                 on_unresolved="flag")
