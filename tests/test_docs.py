@@ -349,7 +349,7 @@ def test_stability_md_constants_are_the_code(stability_md):
     found = {name: text for name, text, _unit in matches}
     assert set(found) == {"PANEL_RATIO", "GENERAL_BUDGET", "MAX_SPEED", "MAX_ENTRY", "AXIS_RTOL",
                           "SPEED_RTOL", "MIN_STEP", "MAX_POINTS", "RESULT_BYTES_PER_POINT",
-                          "ROUNDING", "SIGN_RTOL", "_CHARPOLY_RTOL", "_NEWTON_RTOL"}
+                          "ROUNDING", "SIGN_RTOL", "_CHARPOLY_RTOL", "_NEWTON_RTOL", "MAX_DEGREE"}
     eps = {name for name, _text, unit in matches if unit}  # `ROUNDING = 1e3 eps`
     for name, text in found.items():
         value = next(getattr(m, name) for m in (stability, simulation, sweeps, routh)

@@ -14,10 +14,22 @@ import sympy as sp
 from gearsets import random_values
 
 from shimmylab import critical_speeds, load_source
+from shimmylab.linear import routh
 from shimmylab.linear.analytic import exact_crossings
 from shimmylab.linear.batch import critical_speeds_table
-from shimmylab.linear.routh import routh_column, routh_crossings, unstable_count
-from shimmylab.linear.stability import _hurwitz_matrix, critical_speeds_batch
+from shimmylab.linear.routh import (
+    ROUNDING,
+    clear_count,
+    routh_column,
+    routh_crossings,
+    unstable_count,
+)
+from shimmylab.linear.stability import (
+    PANEL_RATIO,
+    UnresolvedError,
+    _hurwitz_matrix,
+    critical_speeds_batch,
+)
 from shimmylab.models import PolyMatrix, Xiao2025
 
 
@@ -88,6 +100,114 @@ def test_routh_count_is_not_decided_with_roots_on_the_axis():
     assert not decided
 
 
+def _exact_column(a):
+    """Routh's first column in 60-digit arithmetic (mpmath), of the doubles ``a``."""
+    import mpmath
+
+    with mpmath.workdps(60):
+        a = [mpmath.mpf(float(x)) for x in a]
+        n = len(a) - 1
+        top, mid = a[0::2], a[1::2]
+        col = [top[0], mid[0]]
+        for _ in range(n - 1):
+            ratio = top[0] / mid[0]
+            new = [top[j + 1] - ratio * mid[j + 1] if j + 1 < len(mid) else top[j + 1]
+                   for j in range(len(top) - 1)]
+            top, mid = mid, new
+            col.append(new[0])
+        return [float(x) for x in col]
+
+
+@pytest.mark.parametrize("n", [6, 8])
+def test_routh_rounding_bound_holds_after_a_cancelled_pivot(rng, n):
+    # r_2 cancels to 1e-8.5 .. 1e-3 of its size (and, for n = 8, r_4 too): every later
+    # entry inherits the doubt of the ratio by it; each entry must lie within its
+    # bound (ROUNDING times its size) of the exact value (60 digits), and a decided one
+    # have the exact sign
+    trials = 300
+    a = 10 ** rng.uniform(-1, 1, size=(n + 1, trials))
+    c = 10 ** rng.uniform(-8.5, -3, trials) * rng.choice([-1, 1], trials)
+    a[3] = a[1] * a[2] / a[0] * (1 + c)
+    if n == 8:
+        first = routh._routh_values(a)
+        a[5] = a[5] + first[4] * (first[3] / first[4]) * 10 ** rng.uniform(-8, -3, trials)
+    column, size = routh._routh(a, None)
+    _, decided = routh_column(a)
+    checked = 0
+    worst = 0.0
+    for t in range(trials):
+        exact = _exact_column(a[:, t])
+        for k in range(n + 1):
+            worst = max(worst, abs(column[k, t] - exact[k]) / (ROUNDING * size[k, t]))
+            if decided[k, t]:
+                assert np.sign(column[k, t]) == np.sign(exact[k])
+                checked += 1
+    assert worst <= 1.0
+    assert checked > trials * n // 2
+
+
+def test_count_clear_of_a_band_about_the_axis(rng):
+    for _ in range(300):
+        n = int(rng.integers(2, 8))
+        roots = rng.normal(0, 2, n) + 0j
+        for i in range(0, n - 1, 2):
+            roots[i] += 1j * rng.uniform(0.1, 5)
+            roots[i + 1] = np.conj(roots[i])
+        a = np.real(np.poly(roots))[:, None]
+        band = 10 ** rng.uniform(-3, 0)
+        count, decided = clear_count(a, np.abs(a), np.array([band]))
+        inside = np.abs(roots.real) <= band * 1.001
+        outside = np.abs(roots.real) > band * 1.01
+        if inside.any():
+            assert not decided[0]
+        elif outside.all() and decided[0]:
+            assert count[0] == np.sum(roots.real > 0)
+
+
+def test_isolation_separates_close_roots_and_hands_on_a_double_one():
+    # (t - 0.3)(t - 0.3 - w)(t + 1) on [0, 1], in Bernstein form: two roots w apart
+    def bern(roots):
+        t, fit = routh._bernstein_fit(3)
+        vals = np.prod([t - r for r in roots], axis=0)
+        return fit @ vals[:, None], np.array([1e-15])
+
+    for w in (1e-2, 1e-5):   # between them |p| reaches 1.3 (w/2)**2, above the floor
+        b, floor = bern([0.3, 0.3 + w, -1.0])
+        rows, lo, hi, _local, certain = routh._isolate(b, floor)
+        assert certain[0]
+        assert rows.size == 2
+        assert lo[0] <= 0.3 <= hi[0] and lo[1] <= 0.3 + w <= hi[1] and hi[0] <= lo[1]
+    # 1e-9 apart (|p| below 1e-18 between them, under the floor) and a double root:
+    # never certain
+    for roots in ([0.3, 0.3 + 1e-9, -1.0], [0.3, 0.3, -1.0]):
+        assert not routh._isolate(*bern(roots))[4][0]
+
+
+def test_illinois_finds_roots_and_refuses_a_nan_end():
+    f = np.vectorize(lambda x: np.nan if x < 0.2 else np.cos(x))
+    root, good = routh._illinois(lambda rows, x: f(x), np.arange(2), np.array([1.0, 0.1]),
+                                 np.array([2.0, 2.0]))
+    assert good[0] and root[0] == pytest.approx(np.pi / 2, rel=1e-14)
+    assert not good[1]   # f(0.1) is NaN: no bracket
+
+
+def test_a_polynomial_of_too_high_a_degree_is_handed_on(rng):
+    # n = 9 states, quartic in V: H_8 of degree 32 > MAX_DEGREE is not interpolated
+    c = rng.uniform(0.5, 2.0, size=(3, 10, 5))
+    c[:, 0, 1:] = 0.0
+    assert (9 - 1) * 4 > routh.MAX_DEGREE
+    assert not routh_crossings(c, 0.0, 200.0).certain.any()
+
+
+@pytest.mark.parametrize(("vmin", "vmax"), [(0.0, 200.0), (0.5, 100.0), (30.0, 31.0)])
+def test_octaves_cover_the_range(vmin, vmax):
+    panels = routh._octaves(vmin, vmax)
+    assert panels[0][0] == vmin and panels[-1][1] == vmax
+    assert all(a < b for a, b in panels)
+    assert all(b1 == a2 for (_, b1), (a2, _) in zip(panels, panels[1:], strict=False))
+    assert all(b / a <= 2.0 * (1 + 1e-12) for a, b in panels[1:] if a > 0)
+
+
 def test_routh_column_product_is_the_hurwitz_determinant(rng):
     for n in range(2, 9):
         a = rng.uniform(0.5, 2.0, size=(n + 1, 50))
@@ -97,9 +217,12 @@ def test_routh_column_product_is_the_hurwitz_determinant(rng):
         assert np.array_equal(column[0], a[0]) and np.allclose(column[n], a[n], rtol=1e-12)
 
 
-def test_model_charpoly_is_the_exact_one():
+@pytest.mark.parametrize(("name", "options"), [
+    ("xiao2025-table1", {}), ("xiao2025-table1", {"tire": "stretched-string"}),
+    ("xiao2025-table2", {}), ("xiao2025-table2", {"tire": "stretched-string"})])
+def test_model_charpoly_is_the_exact_one(name, options):
     # the route trusts Model.charpoly_speed_coefficients; here against SymPy's det of A(V)
-    gear = load_source("xiao2025-table1")
+    gear = load_source(name, options=options) if options else load_source(name)
     poly = gear.model.linear_coefficients(gear.values(), gear.options)
     mine = gear.model.charpoly_speed_coefficients(gear.values(), gear.options)
     exact = charpoly_of(poly)[:, :, :mine.shape[2]]
@@ -119,9 +242,16 @@ def test_routh_and_bialternate_routes_agree_on_random_sets(table1, rng, tire):
     assert np.isfinite(ref.speed).sum() > 150
     assert got.by_routh.mean() > 0.95  # the fast route answers nearly all
     same_answer(got, ref)
-    # the Routh route's own answers, without the fallback: the rows it answered
+    # the Routh route's own crossings (before its check) on the rows it answered are the
+    # bialternate route's
     rc = routh_crossings(model.charpoly_speed_coefficients(values, opts), 0.0, vmax)
-    assert rc.certain[got.by_routh].all()
+    mine = got.by_routh
+    width = max(rc.speed.shape[1], ref.speed.shape[1])
+    sa = np.pad(rc.speed, ((0, 0), (0, width - rc.speed.shape[1])), constant_values=np.nan)
+    sb = np.pad(ref.speed, ((0, 0), (0, width - ref.speed.shape[1])), constant_values=np.nan)
+    assert np.array_equal(np.isfinite(sa[mine]), np.isfinite(sb[mine]))
+    assert sa[mine][np.isfinite(sa[mine])] == pytest.approx(sb[mine][np.isfinite(sb[mine])],
+                                                            rel=1e-9)
 
 
 @pytest.mark.parametrize(("name", "vmin", "vmax", "size"), [
@@ -206,7 +336,7 @@ def test_real_eigenvalue_through_zero_and_a_real_pair():
     assert list(out.unstable_after[0]) == [0]
 
 
-@pytest.mark.parametrize("error", [1e-3, 1e-6])
+@pytest.mark.parametrize("error", [1e-3, 1e-6, 1e-10])
 def test_a_polynomial_that_is_not_the_matrix_one_is_not_trusted(table1, rng, error):
     values = random_values(rng, table1.values(), 50)
     poly = table1.model.linear_coefficients(values, table1.options)
@@ -215,14 +345,31 @@ def test_a_polynomial_that_is_not_the_matrix_one_is_not_trusted(table1, rng, err
     wrong[:, 3, 0] *= 1 + error
     got = critical_speeds_batch(poly, vmin=0, vmax=200, method="routh", charpoly=wrong,
                                 on_unresolved="flag")
-    # a gross error is never trusted; a small one only where the answer is still right
-    assert not got.by_routh.any() or error < 1e-3
-    assert got.by_routh.mean() < 0.5
+    # an error of 1e-6 or more is never trusted; 1e-10 (below the check's 1e-8) may be,
+    # where the answer is still the bialternate route's to 1e-9
+    assert not got.by_routh.any() or error < 1e-8
     same_answer(got, critical_speeds_batch(poly, vmin=0, vmax=200, on_unresolved="flag"))
     # rows of another configuration's polynomial: none trusted either
     got = critical_speeds_batch(poly, vmin=0, vmax=200, method="routh", charpoly=cp[::-1],
                                 on_unresolved="flag")
     assert not got.by_routh[:20].any()
+
+
+def test_wide_ranges_and_refusals_are_the_bialternate_routes(table1, rng):
+    values = random_values(rng, table1.values(), 20)
+    poly = table1.model.linear_coefficients(values, table1.options)
+    cp = table1.model.charpoly_speed_coefficients(values, table1.options)
+    wide = critical_speeds_batch(poly, vmin=0, vmax=10 * PANEL_RATIO, method="routh",
+                                 charpoly=cp)
+    assert not wide.by_routh.any()   # the panels of the bialternate route answer
+    # a refusal names the configuration of the whole batch, not of the handed-on rows
+    bad = {k: v.copy() for k, v in values.items()}
+    bad["K1"][7] = 1e300
+    poly = table1.model.linear_coefficients(bad, table1.options)
+    cp = table1.model.charpoly_speed_coefficients(bad, table1.options)
+    with np.errstate(all="ignore"), pytest.raises(UnresolvedError) as exc:
+        critical_speeds_batch(poly, vmin=100, vmax=200, method="routh", charpoly=cp)
+    assert exc.value.rows == [7]
 
 
 def test_routh_route_refuses_a_missing_or_misshapen_polynomial(table1):
@@ -240,5 +387,12 @@ def test_table_and_single_gear_by_the_routh_route(table1):
     assert fast.critical_speed_m_s == pytest.approx(ref.critical_speed_m_s, rel=1e-9,
                                                     nan_ok=True)
     assert fast.batch.by_routh.all()
+    exact = exact_crossings(table1, vmin=0, vmax=200)
     one = critical_speeds(table1, method="routh", nonlinear=False)
-    assert one.critical_speed_m_s == pytest.approx(151.60718961, rel=1e-9)
+    assert [c.speed_m_s for c in one.crossings] == pytest.approx(
+        [c.speed_m_s for c in exact], rel=1e-9)
+    poly = table1.model.linear_coefficients(table1.values(), table1.options)
+    single = critical_speeds_batch(poly, vmin=0, vmax=200, method="routh",
+                                   charpoly=table1.model.charpoly_speed_coefficients(
+                                       table1.values(), table1.options))
+    assert single.by_routh[0]   # a batch of one is the Routh route's too

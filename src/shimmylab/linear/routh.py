@@ -36,17 +36,23 @@ from functools import cache
 
 import numpy as np
 
-__all__ = ["RouthCrossings", "routh_crossings", "routh_column", "unstable_count", "clear_count"]
+__all__ = ["RouthCrossings", "routh_crossings", "routh_column", "unstable_count", "clear_count",
+           "charpoly_at", "trim_degree"]
 
 #: Relative size below which a pivot of the Routh column, or a Bernstein
 #: coefficient against the largest on its interval, is treated as of unknown sign.
 SIGN_RTOL = 1e-9
 #: Subdivision depth of the root isolation: intervals down to 2**-DEPTH of the range.
 DEPTH = 40
-#: Rounding of an evaluated quantity per unit of the magnitudes it was computed from:
-#: a thousand times the unit roundoff, far above what the few operations of each
-#: entry can lose (as the engine's ``_SIGN_GUARD``).
-ROUNDING = 1e3 * np.finfo(float).eps
+#: Highest degree in V of a crossing polynomial the route interpolates (the
+#: interpolation's conditioning grows with it: measured error within 2 % of the
+#: floor at 20, 2.3 times it at 32); a configuration above it is not decided here
+MAX_DEGREE = 24
+#: Rounding of an evaluated quantity per unit of the magnitudes it was computed from
+#: (a running error bound: the magnitudes carry every earlier error to first order, and
+#: each of the at most 3 (n + D) operations behind an entry adds one unit roundoff of
+#: them); checked against 60-digit arithmetic on near-cancelling Routh arrays
+ROUNDING = 32 * np.finfo(float).eps
 #: Relative width at which a root's bracket counts as converged (rounding of H
 #: near a root leaves its sign random within a band about this wide).
 XTOL = 64 * np.finfo(float).eps
@@ -104,6 +110,46 @@ def _magnitudes(ct: np.ndarray, v: np.ndarray) -> np.ndarray:
     return _coefficients(np.abs(ct), np.abs(v))
 
 
+def trim_degree(charpoly: np.ndarray) -> np.ndarray:
+    """The coefficients without the powers of V no configuration has.
+
+    They would cost work and digits (a higher interpolation degree).
+
+    Parameters
+    ----------
+    charpoly : ndarray (B, n + 1, D + 1)
+        As :func:`routh_crossings` takes it.
+
+    Returns
+    -------
+    ndarray (B, n + 1, D' + 1)
+        The same, ``D'`` the highest power of V with a nonzero coefficient.
+    """
+    c = np.asarray(charpoly, float)
+    used = np.nonzero((c != 0).any(axis=(0, 1)))[0]
+    return c[:, :, :max(int(used.max(initial=0)) + 1, 1)]
+
+
+def charpoly_at(charpoly: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The coefficients ``a_k(V)`` of each row's polynomial at its speed, and their magnitudes.
+
+    Parameters
+    ----------
+    charpoly : ndarray (M, n + 1, D + 1)
+        As :func:`routh_crossings` takes it (one row per speed).
+    speed : ndarray (M,)
+        Speeds [m/s].
+
+    Returns
+    -------
+    a, size : ndarray (n + 1, M)
+        Coefficients, highest power of lambda first, batch innermost (as
+        :func:`routh_column` takes them), and ``sum_j |c_kj| |V|**j``.
+    """
+    ct = np.moveaxis(np.asarray(charpoly, float), 0, -1)
+    return _coefficients(ct, speed), _magnitudes(ct, speed)
+
+
 def routh_column(a: np.ndarray, size: np.ndarray | None = None
                  ) -> tuple[np.ndarray, np.ndarray]:
     """The first column of Routh's array, and whether each sign in it is decided.
@@ -141,7 +187,12 @@ def routh_column(a: np.ndarray, size: np.ndarray | None = None
 
 
 def _routh(a: np.ndarray, size: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-    """Routh's first column and, per entry, the magnitude sum bounding its rounding."""
+    """Routh's first column and, per entry, the magnitude sum bounding its rounding.
+
+    Each entry ``t - (t0 / m0) m`` of a new row carries the sizes of ``t`` and of
+    ``(t0 / m0) m``, and the ratio's error (relative: the sum of ``t0``'s and ``m0``'s)
+    times ``|m|``: a running error bound in units of the unit roundoff.
+    """
     n = a.shape[0] - 1
     size = np.abs(a) if size is None else size
     top, mid = [a[k] for k in range(0, n + 1, 2)], [a[k] for k in range(1, n + 1, 2)]
@@ -152,11 +203,17 @@ def _routh(a: np.ndarray, size: np.ndarray | None) -> tuple[np.ndarray, np.ndarr
         for _ in range(n - 1):
             ratio = top[0] / mid[0]
             scale = np.abs(ratio)
+            # the ratio's own error: relative, the sum of its two entries' (after a
+            # pivot that cancelled, every later entry inherits its doubt); capped below
+            # inf so that an exactly zero entry it multiplies adds nothing
+            doubt = np.minimum(scale * (top_size[0] / np.abs(top[0])
+                                        + mid_size[0] / np.abs(mid[0])), 1e300)
             new, new_size = [], []
             for j in range(len(top) - 1):
                 if j + 1 < len(mid):
                     new.append(top[j + 1] - ratio * mid[j + 1])
-                    new_size.append(top_size[j + 1] + scale * mid_size[j + 1])
+                    new_size.append(top_size[j + 1] + scale * mid_size[j + 1]
+                                    + doubt * np.abs(mid[j + 1]))
                 else:  # past the end of the row below: nothing to eliminate
                     new.append(top[j + 1])
                     new_size.append(top_size[j + 1])
@@ -164,6 +221,21 @@ def _routh(a: np.ndarray, size: np.ndarray | None) -> tuple[np.ndarray, np.ndarr
             column.append(new[0])
             sizes.append(new_size[0])
     return np.stack(column), np.stack(sizes)
+
+
+def _routh_values(a: np.ndarray) -> np.ndarray:
+    """Routh's first column alone (:func:`_routh` without the rounding bounds)."""
+    n = a.shape[0] - 1
+    top, mid = [a[k] for k in range(0, n + 1, 2)], [a[k] for k in range(1, n + 1, 2)]
+    column = [top[0], mid[0]]
+    with np.errstate(all="ignore"):
+        for _ in range(n - 1):
+            ratio = top[0] / mid[0]
+            new = [top[j + 1] - ratio * mid[j + 1] if j + 1 < len(mid) else top[j + 1]
+                   for j in range(len(top) - 1)]
+            top, mid = mid, new
+            column.append(new[0])
+    return np.stack(column)
 
 
 def unstable_count(a: np.ndarray, size: np.ndarray | None = None
@@ -208,7 +280,9 @@ def clear_count(a: np.ndarray, size: np.ndarray, shift: np.ndarray
     Returns
     -------
     count : ndarray of int (M,)
+        Roots with positive real part.
     decided : ndarray of bool (M,)
+        Both shifted counts are decided and equal (no root within the band).
     """
     counts, decided = [], np.ones(a.shape[1:], bool)
     for s in (shift, -shift):
@@ -237,19 +311,25 @@ def _hurwitz_det(a: np.ndarray, size: np.ndarray | None = None, error: bool = Fa
     """``H_{n-1}`` of coefficients (n + 1, M), whether it is well evaluated, and a bound
     on its rounding.
 
-    Well evaluated: the entries it is the product of, before the last, are decided
-    (no division by a rounding residue). The bound (with ``error``, else None):
+    With ``error``, well evaluated means the entries it is the product of, before
+    the last, are decided (no division by a rounding residue), and the bound is
     ``ROUNDING`` times ``sum_k size(r_k) prod_{j != k} |r_j|``, each factor's rounding
-    carried through the product.
+    carried through the product: what the root isolation decides signs with. Without
+    (the refinement, inside a bracket already isolated; the crossing it finds is
+    checked against A), only finite and nonzero, and the bound is None.
     """
-    column, sizes = _routh(a, size)
     n = a.shape[0] - 1
+    if not error:
+        column = _routh_values(a)
+        with np.errstate(all="ignore"):
+            lead = column[:n - 1]
+            return (np.prod(column[1:n], axis=0),
+                    (np.isfinite(lead) & (lead != 0)).all(axis=0), None)
+    column, sizes = _routh(a, size)
     r, z = column[1:n], sizes[1:n]
     with np.errstate(all="ignore"):
         decided = (np.isfinite(column[:n - 1]) &
                    (np.abs(column[:n - 1]) > SIGN_RTOL * sizes[:n - 1])).all(axis=0)
-        if not error:
-            return np.prod(r, axis=0), decided, None
         err = np.zeros(a.shape[1:])
         for k in range(n - 1):
             others = np.prod(np.abs(np.delete(r, k, axis=0)), axis=0)
@@ -259,12 +339,23 @@ def _hurwitz_det(a: np.ndarray, size: np.ndarray | None = None, error: bool = Fa
 
 @cache
 def _bernstein_fit(degree: int) -> tuple[np.ndarray, np.ndarray]:
-    """Chebyshev nodes on [0, 1] and the matrix taking values there to Bernstein coefficients."""
+    """Nodes on [0, 1] and the matrix taking values there to Bernstein coefficients.
+
+    The nodes are the doubles nearest Chebyshev's; the matrix is the inverse of the
+    Bernstein basis at those very doubles, computed in 60-digit arithmetic (mpmath)
+    and rounded once, so the floor of :func:`_roots` bounds its error too.
+    """
+    import mpmath
+
     d = degree
     t = (1 - np.cos(np.pi * (np.arange(d + 1) + 0.5) / (d + 1))) / 2
-    binom = np.array([math.comb(d, j) for j in range(d + 1)], float)
-    basis = binom * t[:, None] ** np.arange(d + 1) * (1 - t[:, None]) ** (d - np.arange(d + 1))
-    return t, np.linalg.inv(basis)  # values (d + 1,) -> coefficients (d + 1,)
+    with mpmath.workdps(60):
+        basis = mpmath.matrix([[mpmath.binomial(d, j) * mpmath.mpf(float(x)) ** j
+                                * (1 - mpmath.mpf(float(x))) ** (d - j) for j in range(d + 1)]
+                               for x in t])
+        inverse = basis ** -1
+        fit = np.array([[float(inverse[i, j]) for j in range(d + 1)] for i in range(d + 1)])
+    return t, fit  # values (d + 1,) -> coefficients (d + 1,)
 
 
 def _split(b: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -380,7 +471,8 @@ def _illinois(f, rows: np.ndarray, a: np.ndarray, b: np.ndarray, scale: float = 
     converged.
     """
     fa, fb = f(rows, a), f(rows, b)
-    good = (np.signbit(fa) != np.signbit(fb)) & (fa != 0) & (fb != 0)
+    good = (np.signbit(fa) != np.signbit(fb)) & (fa != 0) & (fb != 0) & np.isfinite(fa) & \
+        np.isfinite(fb)
     act = np.nonzero(good)[0]
     x = 0.5 * (a + b)
     for _ in range(ITERATIONS):
@@ -449,10 +541,7 @@ def routh_crossings(charpoly: np.ndarray, vmin: float, vmax: float) -> RouthCros
     RouthCrossings
         Rows with ``certain`` False must be solved by another route.
     """
-    c = np.asarray(charpoly, float)
-    # powers of V no configuration has cost work and digits (a higher interpolation degree)
-    used = np.nonzero((c != 0).any(axis=(0, 1)))[0]
-    c = c[:, :, :max(int(used.max(initial=0)) + 1, 1)]
+    c = trim_degree(charpoly)
     batch, rows_n, width = c.shape
     n = rows_n - 1
     ct = np.ascontiguousarray(np.moveaxis(c, 0, -1))  # (n + 1, D + 1, B): batch innermost
@@ -492,6 +581,9 @@ def routh_crossings(charpoly: np.ndarray, vmin: float, vmax: float) -> RouthCros
                                 (False, width - 1, real_value)):
         if degree < 1:
             continue
+        if degree > MAX_DEGREE:
+            certain[:] = False
+            continue
         if hopf and vmin == 0:
             with np.errstate(all="ignore"):
                 certain &= hopf_value(every, np.zeros(batch)) != 0
@@ -503,7 +595,7 @@ def routh_crossings(charpoly: np.ndarray, vmin: float, vmax: float) -> RouthCros
             keep = ok[r]
             parts = [(r[keep], root[keep])]
             ok_retry = np.ones(retry.size, bool)
-            for a, b in _panels(vmin, vmax):
+            for a, b in _octaves(vmin, vmax):
                 pr, proot, pok = _roots(value, retry, a, b, degree)
                 parts.append((pr, proot))
                 ok_retry &= pok
@@ -516,7 +608,7 @@ def routh_crossings(charpoly: np.ndarray, vmin: float, vmax: float) -> RouthCros
         inside = (root > vmin + 1e-9 * span) & (root < vmax - 1e-9 * span)
         certain[r[~inside]] = False
         found.append((r[inside], root[inside], hopf))
-    return _classify(ct, found, certain)
+    return _crossing_table(ct, found, certain)
 
 
 #: panels of the speed range for the second attempt: edges a factor of this apart
@@ -525,7 +617,7 @@ _PANEL_RATIO = 2.0
 _PANELS = 12
 
 
-def _panels(vmin: float, vmax: float) -> list[tuple[float, float]]:
+def _octaves(vmin: float, vmax: float) -> list[tuple[float, float]]:
     """Consecutive sub-ranges of [vmin, vmax], their ends a factor of 2 apart.
 
     The inner edges are ``vmax 2**-(k + 1/pi)``: an irrational fraction, so that no
@@ -555,10 +647,11 @@ def _roots(value, rows: np.ndarray, a: float, b: float, degree: int):
     with np.errstate(all="ignore"):
         ok = np.isfinite(vals).all(axis=0) & np.isfinite(err).all(axis=0)
         bern = fit @ np.where(np.isfinite(vals), vals, 0.0)
-        # the coefficients' rounding: the values' carried through the fit; a coefficient
-        # within it of zero has no sign (the largest over the interval, as the halves of
-        # an interval mix its coefficients)
-        floor = (np.abs(fit) @ np.where(ok, err, 0.0)).max(axis=0)
+        # the coefficients' rounding: the values' carried through the fit, and the
+        # product's own; a coefficient within it of zero has no sign (the largest over
+        # the interval, as the halves of an interval mix its coefficients)
+        mag = np.abs(fit) @ np.where(ok, np.abs(vals), 0.0)
+        floor = (np.abs(fit) @ np.where(ok, err, 0.0) + ROUNDING * mag).max(axis=0)
     idx, lo, hi, local, isolated = _isolate(bern, floor)
     ok &= isolated
     keep = ok[idx]
@@ -569,7 +662,7 @@ def _roots(value, rows: np.ndarray, a: float, b: float, degree: int):
     return rows[idx[keep]], root[keep], ok
 
 
-def _classify(ct: np.ndarray, found, certain: np.ndarray) -> RouthCrossings:
+def _crossing_table(ct: np.ndarray, found, certain: np.ndarray) -> RouthCrossings:
     """Frequencies and directions of the roots found, laid out one row per system."""
     n, batch = ct.shape[0] - 1, ct.shape[2]
     r = np.concatenate([f[0] for f in found] or [np.zeros(0, int)])

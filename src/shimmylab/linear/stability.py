@@ -49,7 +49,13 @@ from shimmylab.linear.eigen import (
     modes,
 )
 from shimmylab.linear.hopf import criticality
-from shimmylab.linear.routh import clear_count, routh_crossings, unstable_count
+from shimmylab.linear.routh import (
+    charpoly_at,
+    clear_count,
+    routh_crossings,
+    trim_degree,
+    unstable_count,
+)
 from shimmylab.models import Gear, Model, PolyMatrix, load_source
 from shimmylab.results import Result, unit_frame
 
@@ -858,9 +864,8 @@ def _classify(poly: PolyMatrix, cand: np.ndarray, hopf: bool, vmin: float, vmax:
     speed = np.full((batch, k), np.nan)
     freq = np.full((batch, k), np.nan)
     slope = np.full((batch, k), np.nan)
-    # a root at vmin itself (V = 0 for the point-contact tire) is the range's edge;
-    # the tolerance is that of the lowest panel (a range wider than 1e4 m/s is cut)
-    tol_v = min(1e-9 * max(1.0, min(vmax, max(PANEL_RATIO, vmin))), 1e-3 * (vmax - vmin))
+    # a root at vmin itself (V = 0 for the point-contact tire) is the range's edge
+    tol_v = _end_tolerance(vmin, vmax)
     real = np.abs(cand.imag) <= 1e-6 * np.maximum(1.0, np.abs(cand.real))
     # strictly above vmin (A may be singular there: 1/V terms at V = 0)
     inrange = (cand.real > vmin + tol_v) & (cand.real < vmax * (1 + 1e-6) + 1e-9)
@@ -912,6 +917,12 @@ def _classify(poly: PolyMatrix, cand: np.ndarray, hopf: bool, vmin: float, vmax:
     index = np.full((batch, k), -1)
     index[rows[keep], cols[keep]] = np.arange(int(keep.sum()))
     return speed, freq, slope, index, eigs[keep]
+
+
+def _end_tolerance(vmin: float, vmax: float) -> float:
+    """How close to vmin [m/s] a root counts as vmin itself: 1e-9 of the lowest panel's
+    scale (a range wider than 1e4 m/s is cut into panels), at most 1e-3 of the range."""
+    return min(1e-9 * max(1.0, min(vmax, max(PANEL_RATIO, vmin))), 1e-3 * (vmax - vmin))
 
 
 def _hurwitz_matrix(a: np.ndarray) -> np.ndarray:
@@ -1344,6 +1355,26 @@ def _sign_floor(a: np.ndarray, smallest: np.ndarray) -> np.ndarray:
     return floor
 
 
+def _check_points(speed: np.ndarray, vmin: float, vmax: float) -> np.ndarray:
+    """The speeds [m/s] at which the unstable count is checked, (P, B), NaN where a
+    configuration has fewer: just above vmin (the ``_LOW_PROBES`` fractions of the way
+    to the first crossing, then half way, the probe that defines ``stable_at_vmin``),
+    half way between consecutive crossings, vmax after the last (unless the last is at
+    vmax), and vmax where there is no crossing."""
+    batch, width = speed.shape
+    found = np.isfinite(speed)
+    ncross = found.sum(axis=1)
+    first = np.where(ncross > 0, speed[:, 0], vmax) if width else np.full(batch, vmax)
+    pts = [vmin + f * (first - vmin) for f in (*_LOW_PROBES, 0.5)]
+    for k in range(width):
+        nxt = speed[:, k + 1] if k + 1 < width else np.full(batch, np.nan)
+        end = np.where(speed[:, k] < vmax * (1 - 1e-9), vmax, np.nan)
+        pts.append(np.where(found[:, k], np.where(np.isfinite(nxt), 0.5 * (speed[:, k] + nxt),
+                                                  end), np.nan))
+    pts.append(np.where(ncross == 0, vmax, np.nan))
+    return np.stack(pts)
+
+
 def _verify(poly: PolyMatrix, speed, slope, hopf, unstable0, after, vmin: float,
             vmax: float, known: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Post-check every configuration's crossings against direct eigenvalues.
@@ -1371,7 +1402,6 @@ def _verify(poly: PolyMatrix, speed, slope, hopf, unstable0, after, vmin: float,
     problem = np.full(batch, "", dtype=object)
     near = np.full(batch, np.nan)
     found = np.isfinite(speed)
-    ncross = found.sum(axis=1)
     rows = np.arange(batch)
     # (1) impossible counts
     if width:
@@ -1382,22 +1412,12 @@ def _verify(poly: PolyMatrix, speed, slope, hopf, unstable0, after, vmin: float,
                           f"at {speed[i, col[i]]:.6g} m/s, for a model with {n} states")
             near[i] = speed[i, col[i]]
     # (2) counts at check points: just above vmin, between crossings, at vmax
-    first = np.where(ncross > 0, speed[:, 0], vmax) if width else np.full(batch, vmax)
     # the low probes (an eigenvalue may tend to 0 with V, so a blurred sign there is
     # accepted if the count agrees), then the half-way probe that defines
     # stable_at_vmin, the points between crossings and vmax (a blurred sign refuses)
-    pts = [vmin + f * (first - vmin) for f in (*_LOW_PROBES, 0.5)]
-    want = [unstable0] * (len(_LOW_PROBES) + 1)
-    for k in range(width):
-        nxt = speed[:, k + 1] if k + 1 < width else np.full(batch, np.nan)
-        last = ~np.isfinite(nxt)
-        end = np.where(speed[:, k] < vmax * (1 - 1e-9), vmax, np.nan)
-        pts.append(np.where(found[:, k], np.where(last, end, 0.5 * (speed[:, k] + nxt)),
-                            np.nan))
-        want.append(after[:, k])
-    pts.append(np.where(ncross == 0, vmax, np.nan))
-    want.append(unstable0)
-    pts_a, want_a = np.stack(pts, axis=1), np.stack(want, axis=1)
+    pts_a = _check_points(speed, vmin, vmax).T
+    want_a = np.stack([unstable0] * (len(_LOW_PROBES) + 1)
+                      + [after[:, k] for k in range(width)] + [unstable0], axis=1)
     ok = np.isfinite(pts_a)
     # only the points that exist (a configuration with c crossings has 3 + max(c, 1)),
     # and not the half-way probe again where the counts computed it at that very speed
@@ -1599,14 +1619,10 @@ def critical_speeds_batch(poly: PolyMatrix, *, vmin: float = 0.0, vmax: float = 
             gprob[gover] = _BUDGET_TEXT
             good = gprob == ""
             if good.any():
-                width = max(speed.shape[1], gwidth)
-                speed, freq, slope = (_pad(x, width, np.nan) for x in (speed, freq, slope))
-                hopf, after = _pad(hopf, width, False), _pad(after, width, 0)
                 rows = retry[good]
-                for mine, theirs, fill in ((speed, g[0], np.nan), (freq, g[1], np.nan),
-                                           (slope, g[2], np.nan), (hopf, g[3], False),
-                                           (after, gafter, 0)):
-                    mine[rows] = _pad(theirs, width, fill)[good]
+                speed, freq, slope, hopf, after = _merged(
+                    (speed, freq, slope, hopf, after), rows,
+                    tuple(x[good] for x in (*g[:4], gafter)))
                 unstable0[rows] = g0[good]
                 problem[rows] = ""
                 fallback[rows] = True
@@ -1627,7 +1643,7 @@ def critical_speeds_batch(poly: PolyMatrix, *, vmin: float = 0.0, vmax: float = 
     return CriticalBatch(speed=speed, frequency=freq, slope=slope, hopf=hopf,
                          stable_at_vmin=unstable0 == 0, unstable_after=after,
                          vmin=float(vmin), vmax=float(vmax), resolved=resolved,
-                         problem=problem, fallback=fallback)
+                         problem=problem, fallback=fallback, by_routh=np.zeros(batch, bool))
 
 
 #: ``method="routh"``: an eigenvalue of A(V) is a root of the characteristic polynomial
@@ -1647,16 +1663,15 @@ def _routh_batch(poly: PolyMatrix, charpoly: np.ndarray | None, vmin: float, vma
 
     :func:`shimmylab.linear.routh.routh_crossings` finds the crossings; Routh counts
     then give the unstable count just above vmin (the half-way probe) and check the
-    count the crossings imply at the low probes, between crossings and at vmax. With
-    ``check``, eigenvalues of A(V) check each answer by an independent route: at the
-    probe and at every crossing (and at vmax and further speeds until ``D + 1`` speeds
-    are seen, D the polynomial degree in V) every eigenvalue is a root of the
-    polynomial (so the polynomial is A's, :data:`_CHARPOLY_RTOL`); the count at the
-    probe is the direct count, its signs clear of ``_SIGN_GUARD eps ||A||``; at a
-    crossing an eigenvalue lies on the axis (:data:`AXIS_RTOL`, and within
+    count the crossings imply at the low probes, between crossings and at vmax (there
+    clear of the sign floor ``_SIGN_GUARD eps ||A||``). With ``check``, eigenvalues of
+    A(V) check each answer by an independent route (:func:`_routh_certificate`): the
+    polynomial is A's at ``D + 1`` speeds (:data:`_CHARPOLY_RTOL`), the direct counts
+    at vmax and at each crossing fix every count and direction, and each crossing's
+    eigenvalue lies on the axis (:data:`AXIS_RTOL`, and within
     :data:`_ROUTH_SPEED_RTOL` of the speed to first order) at the frequency found,
-    and its speed is resolvable (:data:`SPEED_RTOL`, for a condition number up to 1e3).
-    A configuration that fails any of these, or that the route could not decide, is
+    its speed resolvable (:data:`SPEED_RTOL`, for a condition number up to 1e3). A
+    configuration that fails any of these, or that the route could not decide, is
     solved by the bialternate route with its own checks.
     """
     if charpoly is None:
@@ -1665,60 +1680,51 @@ def _routh_batch(poly: PolyMatrix, charpoly: np.ndarray | None, vmin: float, vma
     batch, n = poly.batch, poly.n
     if cp.ndim != 3 or cp.shape[:2] != (batch, n + 1):
         raise ValueError(f"charpoly has shape {cp.shape}; expected ({batch}, {n + 1}, D + 1)")
+    cp = trim_degree(cp)
     certain = _representable(poly, vmax) & (vmax <= PANEL_RATIO)
     with np.errstate(all="ignore"):
         rc = routh_crossings(np.where(certain[:, None, None], cp, np.nan), vmin, vmax)
     certain &= rc.certain
     speed, freq, slope, hopf = rc.speed, rc.frequency, rc.slope, rc.hopf
-    width = speed.shape[1]
     found = np.isfinite(speed)
-    ncross = found.sum(axis=1)
-    first = np.where(ncross > 0, speed[:, 0], vmax) if width else np.full(batch, vmax)
-    probe = vmin + 0.5 * (first - vmin)
     step = np.where(hopf, 2, 1) * np.where(slope > 0, 1, -1)
     # a crossing within the bialternate route's end tolerance of vmin or vmax is its to
     # decide (it drops one that close to vmin): both routes then give one answer
-    tol_v = min(1e-9 * max(1.0, min(vmax, max(PANEL_RATIO, vmin))), 1e-3 * (vmax - vmin))
+    tol_v = _end_tolerance(vmin, vmax)
     with np.errstate(invalid="ignore"):
         certain &= ~(found & ((speed <= vmin + 10 * tol_v) | (speed >= vmax - 10 * tol_v))
                      ).any(axis=1)
-    # Routh counts: the probe, the low probes (an undecided one is skipped: an eigenvalue
-    # may tend to 0 with V), between crossings and at vmax (there no root may lie within
-    # the engine's sign floor of the axis, as for eigenvalues of A: else it is not decided)
-    pts = [probe, *(vmin + f * (first - vmin) for f in _LOW_PROBES)]
-    for k in range(width):
-        nxt = speed[:, k + 1] if k + 1 < width else np.full(batch, np.nan)
-        end = np.where(speed[:, k] < vmax * (1 - 1e-9), vmax, np.nan)
-        pts.append(np.where(found[:, k], np.where(np.isfinite(nxt), 0.5 * (speed[:, k] + nxt),
-                                                  end), np.nan))
-    pts.append(np.where(ncross == 0, vmax, np.nan))
-    at = np.stack(pts)                                                  # (P, B)
+    # Routh counts at the engine's check points: the low probes (an undecided one is
+    # skipped: an eigenvalue may tend to 0 with V), the probe, between crossings and at
+    # vmax (there no root may lie within the engine's sign floor of the axis, as for
+    # eigenvalues of A: else it is not decided)
+    at = _check_points(speed, vmin, vmax)                                 # (P, B)
+    low = len(_LOW_PROBES)
+    probe = at[low]
     ok = np.isfinite(at) & certain
     pr, pb = np.nonzero(ok)
     count, decided = (np.zeros(at.shape, int), np.zeros(at.shape, bool))
     if pr.size:
-        ct = np.moveaxis(cp[pb], 0, -1)                                 # (n + 1, D + 1, M)
         v = at[pr, pb]
-        a, size = ct[:, -1], np.abs(ct[:, -1])
-        for j in range(ct.shape[1] - 2, -1, -1):
-            a, size = a * v + ct[:, j], size * np.abs(v) + np.abs(ct[:, j])
+        a, size = charpoly_at(cp[pb], v)
         count[pr, pb], decided[pr, pb] = unstable_count(a, size)
-        strict = pr > len(_LOW_PROBES)
+        # (the check counts A's eigenvalues at vmax with the same sign floor)
+        strict = (pr > low) & ~(check & (v == vmax))
         if strict.any():
-            floor = _SIGN_GUARD * np.finfo(float).eps * _norm_bound(poly, pb[strict], v[strict])
+            _lower, upper = _norm_bounds(poly.take(pb[strict])(v[strict]))
             count[pr[strict], pb[strict]], decided[pr[strict], pb[strict]] = clear_count(
-                a[:, strict], size[:, strict], floor)
-    unstable0 = count[0]
+                a[:, strict], size[:, strict], _SIGN_GUARD * np.finfo(float).eps * upper)
+    unstable0 = count[low]
     after = unstable0[:, None] + np.cumsum(np.where(found, step, 0), axis=1)
-    want = np.concatenate([np.broadcast_to(unstable0, (1 + len(_LOW_PROBES), batch)),
-                           after.T, unstable0[None, :]])
-    low = np.zeros(at.shape, bool)
-    low[1:1 + len(_LOW_PROBES)] = True
-    bad = ok & ((decided & (count != want)) | (~decided & ~low))
+    want = np.concatenate([np.broadcast_to(unstable0, (1 + low, batch)), after.T,
+                           unstable0[None, :]])
+    skip = np.zeros(at.shape, bool)
+    skip[:low] = True
+    bad = ok & ((decided & (count != want)) | (~decided & ~skip))
     certain &= ~bad.any(axis=0) & ~(found & ((after < 0) | (after > n))).any(axis=1)
     if check:
         passed, direct = _routh_certificate(poly, cp, certain, probe, unstable0, speed, freq,
-                                            slope, hopf, vmin, vmax)
+                                            slope, hopf, after, vmin, vmax)
         certain &= passed
         freq = np.where(np.isfinite(direct), direct, freq)  # A's eigenvalue: the digits of
         #                                                     the bialternate route's
@@ -1733,13 +1739,9 @@ def _routh_batch(poly: PolyMatrix, charpoly: np.ndarray | None, vmin: float, vma
                                           on_unresolved=on_unresolved)  # type: ignore[arg-type]
         except UnresolvedError as exc:  # the rows of the whole batch, as one route's would be
             raise UnresolvedError(rest[exc.rows], exc.problems, exc.speeds) from None
-        w = max(width, other.speed.shape[1])
-        speed, freq, slope = (_pad(x, w, np.nan) for x in (speed, freq, slope))
-        hopf, after = _pad(hopf, w, False), _pad(after, w, 0)
-        for mine, theirs, fill in ((speed, other.speed, np.nan), (freq, other.frequency, np.nan),
-                                   (slope, other.slope, np.nan), (hopf, other.hopf, False),
-                                   (after, other.unstable_after, 0)):
-            mine[rest] = _pad(theirs, w, fill)
+        speed, freq, slope, hopf, after = _merged(
+            (speed, freq, slope, hopf, after), rest,
+            (other.speed, other.frequency, other.slope, other.hopf, other.unstable_after))
         unstable0[rest] = np.where(other.stable_at_vmin, 0, 1)
         problem[rest] = other.problem
         fallback[rest] = other.fallback
@@ -1752,26 +1754,17 @@ def _routh_batch(poly: PolyMatrix, charpoly: np.ndarray | None, vmin: float, vma
                          by_routh=by_routh)
 
 
-def _norm_bound(poly: PolyMatrix, rows: np.ndarray, speed: np.ndarray) -> np.ndarray:
-    """An upper bound of the balanced 1-norm of ``A(V)`` (as :func:`_norm_bounds`'s), from
-    the coefficient matrices (``sum_k |V|**k`` of each one's diagonal and off-diagonal
-    magnitudes), without forming ``A(V)``."""
-    diag = np.zeros((rows.size, poly.n))
-    off = np.zeros(rows.size)
-    with np.errstate(all="ignore"):
-        for k, a in poly.coefficients.items():
-            mag = np.abs(a[rows])
-            d = np.diagonal(mag, axis1=-2, axis2=-1)
-            w = np.abs(speed) ** k
-            diag += w[:, None] * d
-            off += w * (mag.sum(axis=(-2, -1)) - d.sum(axis=-1))
-    return (diag.max(axis=1) + off) * (1 + 1e-12)
-
-
 def _routh_certificate(poly: PolyMatrix, cp: np.ndarray, rows_ok: np.ndarray, probe, unstable0,
-                       speed, freq, slope, hopf, vmin: float, vmax: float
+                       speed, freq, slope, hopf, after, vmin: float, vmax: float
                        ) -> tuple[np.ndarray, np.ndarray]:
     """Eigenvalues of A(V) against the Routh route's answer (see :func:`_routh_batch`).
+
+    The speeds looked at: every crossing, the end of the range, the probe where there
+    is no crossing, and Chebyshev points of the range until each row has seen
+    ``D + 1`` speeds (D the polynomial's degree in V: it is then A's everywhere). The
+    counts are checked at the end (the count after the last crossing) and at each
+    crossing (the count of the other eigenvalues is the lower of the two sides');
+    from the end backwards these fix every count and every direction.
 
     Returns, per configuration, whether every check passed (False where ``rows_ok`` is),
     and the frequency [Hz] of A's eigenvalue at each crossing (NaN where not computed).
@@ -1779,18 +1772,19 @@ def _routh_certificate(poly: PolyMatrix, cp: np.ndarray, rows_ok: np.ndarray, pr
     batch, n = poly.batch, poly.n
     degree = cp.shape[2] - 1
     found = np.isfinite(speed) & rows_ok[:, None]
-    # speeds looked at: the probe, every crossing, then vmax and further fractions of
-    # the range until the row has seen degree + 1 speeds (the polynomial is then A's)
-    extra = degree  # the probe is one speed
-    fill = [vmax, *(vmin + f * (vmax - vmin) for f in (0.75, 0.875, 0.9375, 0.96875))]
-    short = np.maximum(extra - found.sum(axis=1), 0)
-    cols = [probe[:, None], speed]
-    for j in range(min(extra, len(fill))):
-        cols.append(np.where(short > j, fill[j], np.nan)[:, None])
+    ncross = found.sum(axis=1)
+    last = np.where(ncross > 0, after[np.arange(batch), np.maximum(ncross - 1, 0)]
+                    if speed.shape[1] else 0, unstable0)
+    # speeds seen: the crossings and the end, or the probe and the end
+    short = np.maximum(degree + 1 - np.maximum(ncross, 1) - 1, 0)
+    m = int(short.max(initial=0))
+    fill = vmin + (vmax - vmin) * (1 - np.cos(np.pi * (np.arange(m) + 0.5) / max(m, 1))) / 2
+    cols = [np.where(ncross == 0, probe, np.nan)[:, None], np.full((batch, 1), vmax), speed,
+            *(np.where(short > j, f, np.nan)[:, None] for j, f in enumerate(fill))]
     at = np.concatenate(cols, axis=1)
     at[~rows_ok] = np.nan
-    kind = np.concatenate([np.zeros((batch, 1), int), np.where(found, 1, -1),
-                           np.full((batch, at.shape[1] - 1 - speed.shape[1]), 2)], axis=1)
+    kind = np.concatenate([np.zeros((batch, 1), int), np.ones((batch, 1), int),
+                           np.full(speed.shape, 2), np.full((batch, len(fill)), 3)], axis=1)
     r, k = np.nonzero(np.isfinite(at))
     v = at[r, k]
     ok = rows_ok.copy()
@@ -1800,10 +1794,7 @@ def _routh_certificate(poly: PolyMatrix, cp: np.ndarray, rows_ok: np.ndarray, pr
     a_mat = poly.take(r)(v)
     e = np.linalg.eigvals(a_mat)                                           # (M, n)
     # (1) every eigenvalue is a root of the polynomial at that speed
-    ct = np.moveaxis(cp[r], 0, -1)
-    coef = ct[:, -1]
-    for j in range(ct.shape[1] - 2, -1, -1):
-        coef = coef * v + ct[:, j]
+    coef, _size = charpoly_at(cp[r], v)
     with np.errstate(all="ignore"):
         et = np.ascontiguousarray(e.T)  # (n, M): the batch innermost, for speed
         at_abs = np.abs(et)
@@ -1812,24 +1803,39 @@ def _routh_certificate(poly: PolyMatrix, cp: np.ndarray, rows_ok: np.ndarray, pr
             val = val * et + coef[i]
             mag = mag * at_abs + np.abs(coef[i])
         fail = ~(np.abs(val) <= _CHARPOLY_RTOL * mag).all(axis=0)
-    # (2) the count at the probe, every sign clear of the rounding floor
-    probe_pts = kind[r, k] == 0
+    kinds = kind[r, k]
+    # (2) the direct count at the probe (= the count just above vmin) and at the end
+    # (= after the last crossing), every sign clear of the rounding floor
+    counted = kinds <= 1
     small = np.abs(e.real).min(axis=1)
     floor = np.full(r.size, np.inf)
-    if probe_pts.any():
-        floor[probe_pts] = _sign_floor(a_mat[probe_pts], small[probe_pts])
-    got = np.sum(e.real > 0, axis=1)
-    fail |= probe_pts & ((small <= floor) | (got != unstable0[r]))
-    # (3) at a crossing: an eigenvalue on the axis at the frequency found, and a speed
-    # resolvable in double precision
-    cross = kind[r, k] == 1
+    if counted.any():
+        floor[counted] = _sign_floor(a_mat[counted], small[counted])
+    want = np.where(kinds == 0, unstable0[r], last[r])
+    fail |= counted & ((small <= floor) | (np.sum(e.real > 0, axis=1) != want))
+    cross = kinds == 2
     if cross.any():
         ci = np.nonzero(cross)[0]
-        rr, kk = r[ci], k[ci] - 1
+        rr, kk = r[ci], k[ci] - 2
         omega = 2 * np.pi * freq[rr, kk]
         ec = e[ci]
+        rows_c = np.arange(ci.size)
+        # (3) the count of the other eigenvalues (the crossing ones removed: the nearest
+        # to i omega, and for a pair its conjugate) is the lower of the two sides'
+        rest = np.ones(ec.shape, bool)
         near = np.argmin(np.abs(ec - 1j * omega[:, None]), axis=1)
-        lam = ec[np.arange(ci.size), near]
+        rest[rows_c, near] = False
+        pair = hopf[rr, kk]
+        mirror = np.argmin(np.where(rest, np.abs(ec + 1j * omega[:, None]), np.inf), axis=1)
+        rest[rows_c[pair], mirror[pair]] = False
+        before = np.where(kk == 0, unstable0[rr], after[rr, np.maximum(kk - 1, 0)])
+        others = np.where(rest, np.abs(ec.real), np.inf).min(axis=1)
+        floor_c = _sign_floor(a_mat[ci], np.where(np.isfinite(others), others, 0.0))
+        fail[ci] |= (np.sum(rest & (ec.real > 0), axis=1) != np.minimum(before, after[rr, kk])) \
+            | (np.isfinite(others) & (others <= floor_c))
+        # (4) an eigenvalue on the axis at the frequency found, and a speed resolvable
+        # in double precision
+        lam = ec[rows_c, near]
         lower, upper = _norm_bounds(a_mat[ci])
         with np.errstate(all="ignore"):
             on_axis = np.abs(lam.real) <= AXIS_RTOL * np.maximum(lower, 1e-300)
@@ -1840,8 +1846,8 @@ def _routh_certificate(poly: PolyMatrix, cp: np.ndarray, rows_ok: np.ndarray, pr
                 np.abs(lam), 1e-300)
             dv = 1e3 * np.finfo(float).eps * upper / np.abs(slope[rr, kk])
             resolvable = np.isfinite(dv) & (dv <= SPEED_RTOL * v[ci])
-        fail[ci] |= ~(on_axis & same & resolvable & (hopf[rr, kk] == (omega > 0)))
-        direct[rr, kk] = np.where(hopf[rr, kk], np.abs(lam.imag) / (2 * np.pi), 0.0)
+        fail[ci] |= ~(on_axis & same & resolvable & (pair == (omega > 0)))
+        direct[rr, kk] = np.where(pair, np.abs(lam.imag) / (2 * np.pi), 0.0)
     ok[r[fail]] = False
     return ok, direct
 
@@ -1884,6 +1890,18 @@ def _check_method(method: str) -> None:
     if method not in get_args(Method):
         raise InputError(f"method: {method!r} is not a route; "
                          f"{', '.join(get_args(Method))}")
+
+
+def _merged(mine: tuple[np.ndarray, ...], rows: np.ndarray, theirs: tuple[np.ndarray, ...]
+            ) -> tuple[np.ndarray, ...]:
+    """``(speed, frequency, slope, hopf, unstable_after)`` with ``rows`` replaced by another
+    route's answers for them, both padded to the wider."""
+    width = max(mine[0].shape[1], theirs[0].shape[1])
+    fills = (np.nan, np.nan, np.nan, False, 0)
+    out = tuple(_pad(x, width, f) for x, f in zip(mine, fills, strict=True))
+    for o, t, f in zip(out, theirs, fills, strict=True):
+        o[rows] = _pad(t, width, f)
+    return out
 
 
 def _pad(x: np.ndarray, width: int, fill) -> np.ndarray:
