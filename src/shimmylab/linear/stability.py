@@ -1708,8 +1708,7 @@ def _routh_batch(poly: PolyMatrix, charpoly: np.ndarray | None, vmin: float, vma
         v = at[pr, pb]
         a, size = charpoly_at(cp[pb], v)
         count[pr, pb], decided[pr, pb] = unstable_count(a, size)
-        # (the check counts A's eigenvalues at vmax with the same sign floor)
-        strict = (pr > low) & ~(check & (v == vmax))
+        strict = pr > low
         if strict.any():
             _lower, upper = _norm_bounds(poly.take(pb[strict])(v[strict]))
             count[pr[strict], pb[strict]], decided[pr[strict], pb[strict]] = clear_count(
@@ -1759,12 +1758,14 @@ def _routh_certificate(poly: PolyMatrix, cp: np.ndarray, rows_ok: np.ndarray, pr
                        ) -> tuple[np.ndarray, np.ndarray]:
     """Eigenvalues of A(V) against the Routh route's answer (see :func:`_routh_batch`).
 
-    The speeds looked at: every crossing, the end of the range, the probe where there
-    is no crossing, and Chebyshev points of the range until each row has seen
-    ``D + 1`` speeds (D the polynomial's degree in V: it is then A's everywhere). The
-    counts are checked at the end (the count after the last crossing) and at each
-    crossing (the count of the other eigenvalues is the lower of the two sides');
-    from the end backwards these fix every count and every direction.
+    The speeds looked at: every crossing, the probe where there is no crossing, the
+    end of the range where the row has fewer than ``D + 1`` crossings, and Chebyshev
+    points of the range until each row has seen ``D + 1`` speeds (D the polynomial's
+    degree in V: it is then A's everywhere). The counts are checked at the end (the
+    count after the last crossing; with ``D + 1`` crossings the polynomial is A's and
+    its Routh count there, clear of the sign floor, is the count: :func:`_routh_batch`
+    checks it) and at each crossing (the count of the other eigenvalues is the lower
+    of the two sides'); from the end backwards these fix every count and direction.
 
     Returns, per configuration, whether every check passed (False where ``rows_ok`` is),
     and the frequency [Hz] of A's eigenvalue at each crossing (NaN where not computed).
@@ -1775,11 +1776,14 @@ def _routh_certificate(poly: PolyMatrix, cp: np.ndarray, rows_ok: np.ndarray, pr
     ncross = found.sum(axis=1)
     last = np.where(ncross > 0, after[np.arange(batch), np.maximum(ncross - 1, 0)]
                     if speed.shape[1] else 0, unstable0)
-    # speeds seen: the crossings and the end, or the probe and the end
-    short = np.maximum(degree + 1 - np.maximum(ncross, 1) - 1, 0)
+    # speeds seen: the crossings, and the end unless there are D + 1 crossings; or the
+    # probe and the end
+    end = ncross < degree + 1
+    short = np.maximum(degree + 1 - np.maximum(ncross, 1) - end, 0)
     m = int(short.max(initial=0))
     fill = vmin + (vmax - vmin) * (1 - np.cos(np.pi * (np.arange(m) + 0.5) / max(m, 1))) / 2
-    cols = [np.where(ncross == 0, probe, np.nan)[:, None], np.full((batch, 1), vmax), speed,
+    cols = [np.where(ncross == 0, probe, np.nan)[:, None],
+            np.where(end, vmax, np.nan)[:, None], speed,
             *(np.where(short > j, f, np.nan)[:, None] for j, f in enumerate(fill))]
     at = np.concatenate(cols, axis=1)
     at[~rows_ok] = np.nan
