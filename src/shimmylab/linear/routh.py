@@ -39,14 +39,15 @@ import numpy as np
 __all__ = ["RouthCrossings", "routh_crossings", "routh_column", "unstable_count", "clear_count",
            "charpoly_at", "trim_degree"]
 
-#: Relative size below which a pivot of the Routh column, or a Bernstein
-#: coefficient against the largest on its interval, is treated as of unknown sign.
+#: Size, relative to the magnitudes it was computed from, below which an entry of the
+#: Routh column is treated as of unknown sign (far above its rounding, ``ROUNDING``).
 SIGN_RTOL = 1e-9
 #: Subdivision depth of the root isolation: intervals down to 2**-DEPTH of the range.
 DEPTH = 40
 #: Highest degree in V of a crossing polynomial the route interpolates (the
-#: interpolation's conditioning grows with it: measured error within 2 % of the
-#: floor at 20, 2.3 times it at 32); a configuration above it is not decided here
+#: interpolation's conditioning grows with it: with a fit inverted in doubles the
+#: coefficient error reached 2.3 times its floor at degree 32); above it a
+#: configuration is not decided here
 MAX_DEGREE = 24
 #: Rounding of an evaluated quantity per unit of the magnitudes it was computed from
 #: (a running error bound: the magnitudes carry every earlier error to first order, and

@@ -1667,7 +1667,8 @@ def _routh_batch(poly: PolyMatrix, charpoly: np.ndarray | None, vmin: float, vma
     clear of the sign floor ``_SIGN_GUARD eps ||A||``). With ``check``, eigenvalues of
     A(V) check each answer by an independent route (:func:`_routh_certificate`): the
     polynomial is A's at ``D + 1`` speeds (:data:`_CHARPOLY_RTOL`), the direct counts
-    at vmax and at each crossing fix every count and direction, and each crossing's
+    at vmax (with ``D + 1`` crossings, the Routh count there) and at each crossing fix
+    every count and direction, and each crossing's
     eigenvalue lies on the axis (:data:`AXIS_RTOL`, and within
     :data:`_ROUTH_SPEED_RTOL` of the speed to first order) at the frequency found,
     its speed resolvable (:data:`SPEED_RTOL`, for a condition number up to 1e3). A
