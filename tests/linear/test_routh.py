@@ -129,7 +129,7 @@ def test_routh_rounding_bound_holds_after_a_cancelled_pivot(rng, n):
     c = 10 ** rng.uniform(-8.5, -3, trials) * rng.choice([-1, 1], trials)
     a[3] = a[1] * a[2] / a[0] * (1 + c)
     if n == 8:
-        first = routh._routh_values(a)
+        first, _ = routh._routh(a, None, bounds=False)
         a[5] = a[5] + first[4] * (first[3] / first[4]) * 10 ** rng.uniform(-8, -3, trials)
     column, size = routh._routh(a, None)
     _, decided = routh_column(a)

@@ -75,8 +75,6 @@ class RouthCrossings:
         ``d Re(lambda) / dV`` at the crossing [1/s per m/s].
     hopf : ndarray of bool (B, K)
         True for a complex pair, False for a real eigenvalue through zero.
-    omega : ndarray (B, K)
-        ``omega`` [rad/s] of the crossing eigenvalue ``i omega``.
     certain : ndarray of bool (B,)
         False where a sign could not be decided (the rest of the row is then
         meaningless).
@@ -86,7 +84,6 @@ class RouthCrossings:
     frequency: np.ndarray
     slope: np.ndarray
     hopf: np.ndarray
-    omega: np.ndarray
     certain: np.ndarray
 
 
@@ -100,10 +97,7 @@ def _horner(c: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 def _coefficients(ct: np.ndarray, v: np.ndarray) -> np.ndarray:
     """``a_k(V)`` (n + 1, M) from ``ct`` (n + 1, D + 1, M) at speeds ``v`` (M,)."""
-    out = ct[:, -1]
-    for j in range(ct.shape[1] - 2, -1, -1):
-        out = out * v + ct[:, j]
-    return out
+    return _horner(np.moveaxis(ct, 1, 0), v)
 
 
 def _magnitudes(ct: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -182,61 +176,55 @@ def routh_column(a: np.ndarray, size: np.ndarray | None = None
     arithmetic operation on whole arrays.
     """
     column, sizes = _routh(np.asarray(a, float), size)
-    with np.errstate(all="ignore"):
-        decided = np.isfinite(column) & (np.abs(column) > SIGN_RTOL * sizes)
-    return column, decided
+    assert sizes is not None  # with bounds
+    return column, _decided(column, sizes)
 
 
-def _routh(a: np.ndarray, size: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+def _routh(a: np.ndarray, size: np.ndarray | None, bounds: bool = True
+           ) -> tuple[np.ndarray, np.ndarray | None]:
     """Routh's first column and, per entry, the magnitude sum bounding its rounding.
 
     Each entry ``t - (t0 / m0) m`` of a new row carries the sizes of ``t`` and of
     ``(t0 / m0) m``, and the ratio's error (relative: the sum of ``t0``'s and ``m0``'s)
-    times ``|m|``: a running error bound in units of the unit roundoff.
+    times ``|m|``: a running error bound in units of the unit roundoff. Without
+    ``bounds`` (the refinement's hot path) the sizes are not computed (None).
     """
-    n = a.shape[0] - 1
-    size = np.abs(a) if size is None else size
-    top, mid = [a[k] for k in range(0, n + 1, 2)], [a[k] for k in range(1, n + 1, 2)]
-    top_size, mid_size = [size[k] for k in range(0, n + 1, 2)], \
-        [size[k] for k in range(1, n + 1, 2)]
-    column, sizes = [top[0], mid[0]], [top_size[0], mid_size[0]]
-    with np.errstate(all="ignore"):
-        for _ in range(n - 1):
-            ratio = top[0] / mid[0]
-            scale = np.abs(ratio)
-            # the ratio's own error: relative, the sum of its two entries' (after a
-            # pivot that cancelled, every later entry inherits its doubt); capped below
-            # inf so that an exactly zero entry it multiplies adds nothing
-            doubt = np.minimum(scale * (top_size[0] / np.abs(top[0])
-                                        + mid_size[0] / np.abs(mid[0])), 1e300)
-            new, new_size = [], []
-            for j in range(len(top) - 1):
-                if j + 1 < len(mid):
-                    new.append(top[j + 1] - ratio * mid[j + 1])
-                    new_size.append(top_size[j + 1] + scale * mid_size[j + 1]
-                                    + doubt * np.abs(mid[j + 1]))
-                else:  # past the end of the row below: nothing to eliminate
-                    new.append(top[j + 1])
-                    new_size.append(top_size[j + 1])
-            top, mid, top_size, mid_size = mid, new, mid_size, new_size
-            column.append(new[0])
-            sizes.append(new_size[0])
-    return np.stack(column), np.stack(sizes)
-
-
-def _routh_values(a: np.ndarray) -> np.ndarray:
-    """Routh's first column alone (:func:`_routh` without the rounding bounds)."""
     n = a.shape[0] - 1
     top, mid = [a[k] for k in range(0, n + 1, 2)], [a[k] for k in range(1, n + 1, 2)]
     column = [top[0], mid[0]]
+    if bounds:
+        size = np.abs(a) if size is None else size
+        top_size, mid_size = [size[k] for k in range(0, n + 1, 2)], \
+            [size[k] for k in range(1, n + 1, 2)]
+        sizes = [top_size[0], mid_size[0]]
     with np.errstate(all="ignore"):
         for _ in range(n - 1):
             ratio = top[0] / mid[0]
+            # past the end of the row below there is nothing to eliminate
+            inner = range(len(top) - 1)
             new = [top[j + 1] - ratio * mid[j + 1] if j + 1 < len(mid) else top[j + 1]
-                   for j in range(len(top) - 1)]
+                   for j in inner]
+            if bounds:
+                scale = np.abs(ratio)
+                # the ratio's own error: relative, the sum of its two entries' (after a
+                # pivot that cancelled, every later entry inherits its doubt); capped
+                # below inf so that an exactly zero entry it multiplies adds nothing
+                doubt = np.minimum(scale * (top_size[0] / np.abs(top[0])
+                                            + mid_size[0] / np.abs(mid[0])), 1e300)
+                new_size = [top_size[j + 1] + scale * mid_size[j + 1]
+                            + doubt * np.abs(mid[j + 1]) if j + 1 < len(mid)
+                            else top_size[j + 1] for j in inner]
+                top_size, mid_size = mid_size, new_size
+                sizes.append(new_size[0])
             top, mid = mid, new
             column.append(new[0])
-    return np.stack(column)
+    return np.stack(column), (np.stack(sizes) if bounds else None)
+
+
+def _decided(column: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """Entries finite and further than :data:`SIGN_RTOL` of their sizes from zero."""
+    with np.errstate(all="ignore"):
+        return np.isfinite(column) & (np.abs(column) > SIGN_RTOL * sizes)
 
 
 def unstable_count(a: np.ndarray, size: np.ndarray | None = None
@@ -321,16 +309,16 @@ def _hurwitz_det(a: np.ndarray, size: np.ndarray | None = None, error: bool = Fa
     """
     n = a.shape[0] - 1
     if not error:
-        column = _routh_values(a)
+        column, _ = _routh(a, None, bounds=False)
         with np.errstate(all="ignore"):
             lead = column[:n - 1]
             return (np.prod(column[1:n], axis=0),
                     (np.isfinite(lead) & (lead != 0)).all(axis=0), None)
     column, sizes = _routh(a, size)
+    assert sizes is not None  # with bounds
     r, z = column[1:n], sizes[1:n]
+    decided = np.asarray(_decided(column[:n - 1], sizes[:n - 1]).all(axis=0))
     with np.errstate(all="ignore"):
-        decided = (np.isfinite(column[:n - 1]) &
-                   (np.abs(column[:n - 1]) > SIGN_RTOL * sizes[:n - 1])).all(axis=0)
         err = np.zeros(a.shape[1:])
         for k in range(n - 1):
             others = np.prod(np.abs(np.delete(r, k, axis=0)), axis=0)
@@ -695,10 +683,8 @@ def _crossing_table(ct: np.ndarray, found, certain: np.ndarray) -> RouthCrossing
     counts = np.bincount(r, minlength=batch)
     col = np.arange(r.size) - np.repeat(np.cumsum(counts) - counts, counts)
     shape = (batch, int(counts.max(initial=0)))
-    speed, freq, slp, om = (np.full(shape, np.nan) for _ in range(4))
+    speed, freq, slp = (np.full(shape, np.nan) for _ in range(3))
     hop = np.zeros(shape, bool)
-    for arr, val in ((speed, v), (freq, lam.imag / (2 * np.pi)), (slp, slope),
-                     (om, lam.imag), (hop, hopf)):
+    for arr, val in ((speed, v), (freq, lam.imag / (2 * np.pi)), (slp, slope), (hop, hopf)):
         arr[r, col] = val
-    return RouthCrossings(speed=speed, frequency=freq, slope=slp, hopf=hop, omega=om,
-                          certain=certain)
+    return RouthCrossings(speed=speed, frequency=freq, slope=slp, hopf=hop, certain=certain)

@@ -1286,9 +1286,14 @@ def _counts(poly: PolyMatrix, speed, slope, hopf, vmin: float, vmax: float,
     unstable0 = np.sum(eigs.real > 0, axis=1)
     if known is not None:
         known["probe"] = _Known(probe[:, None], np.arange(poly.batch)[:, None], eigs)
+    return unstable0, _after(unstable0, speed, slope, hopf)
+
+
+def _after(unstable0: np.ndarray, speed, slope, hopf) -> np.ndarray:
+    """Unstable eigenvalues just above each crossing: the count at vmin, changed by 2
+    (a pair) or 1 at each crossing, up or down with the sign of ``d Re/dV``."""
     step = np.where(hopf, 2, 1) * np.where(slope > 0, 1, -1)
-    after = unstable0[:, None] + np.cumsum(np.where(np.isfinite(speed), step, 0), axis=1)
-    return unstable0, after
+    return unstable0[:, None] + np.cumsum(np.where(np.isfinite(speed), step, 0), axis=1)
 
 
 def _eigvals_reusing(a: np.ndarray, reuse: np.ndarray, known: _Known | None) -> np.ndarray:
@@ -1688,7 +1693,6 @@ def _routh_batch(poly: PolyMatrix, charpoly: np.ndarray | None, vmin: float, vma
     certain &= rc.certain
     speed, freq, slope, hopf = rc.speed, rc.frequency, rc.slope, rc.hopf
     found = np.isfinite(speed)
-    step = np.where(hopf, 2, 1) * np.where(slope > 0, 1, -1)
     # a crossing within the bialternate route's end tolerance of vmin or vmax is its to
     # decide (it drops one that close to vmin): both routes then give one answer
     tol_v = _end_tolerance(vmin, vmax)
@@ -1715,7 +1719,7 @@ def _routh_batch(poly: PolyMatrix, charpoly: np.ndarray | None, vmin: float, vma
             count[pr[strict], pb[strict]], decided[pr[strict], pb[strict]] = clear_count(
                 a[:, strict], size[:, strict], _SIGN_GUARD * np.finfo(float).eps * upper)
     unstable0 = count[low]
-    after = unstable0[:, None] + np.cumsum(np.where(found, step, 0), axis=1)
+    after = _after(unstable0, speed, slope, hopf)
     want = np.concatenate([np.broadcast_to(unstable0, (1 + low, batch)), after.T,
                            unstable0[None, :]])
     skip = np.zeros(at.shape, bool)
